@@ -1,0 +1,93 @@
+"""Khan's output-feedback 2-sliding law, direct form (Khan 2003, §5.3, eq. 5.30).
+
+For ``y'' = F + G u`` with ``|F| <= F_max``, ``0 < G_min <= G <= G_max`` and only ``y``
+measured::
+
+    u   = u1 + u2
+    u1  = -lambda * sign(y)
+    u2' = -k * u          if |u| > u0
+        = -W * sign(y)    otherwise
+
+Sufficient conditions (eq. 5.35): ``lambda > u0 > sup(F/G)``, ``k > 0``, ``W > 0``. Once
+sliding, ``|u2| <= lambda - u0`` and ``u0 <= |u| <= 2 lambda - u0``.
+
+Discretisation: explicit Euler with sample time ``Ts``, the output held between samples::
+
+    u[k]    = -lambda sign(y[k]) + u2[k]
+    u2[k+1] = u2[k] + Ts * (-k u[k] if |u[k]| > u0 else -W sign(y[k]))
+
+The law is not homogeneous (near the origin ``u2' = -k u`` acts as a linear filter), so its
+real-sliding accuracy is first order in ``Ts``; see the accuracy tests.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from plant_sim.schema import Constraint, Schema, param
+
+
+@dataclass(frozen=True)
+class KhanGains:
+    """Gains of Khan's law. The motor's thesis values are the defaults (§7.2.4)."""
+
+    u0: float = param(0.21, unit='u', doc='u0: minimum |u| once sliding; must exceed sup F/G',
+                      min=0.0, min_exclusive=True)
+    lam: float = param(0.294, unit='u', doc='lambda: relay gain of u1 = -lambda sign(y)',
+                       min=0.0, min_exclusive=True)
+    k: float = param(0.41, unit='1/s', doc='k: leak of u2 while |u| > u0 (damping)',
+                     min=0.0, min_exclusive=True)
+    W: float = param(0.1, unit='u/s', doc='W: rate of u2 while |u| <= u0',
+                     min=0.0, min_exclusive=True)
+    allow_nonconvergent: bool = param(False, doc='accept lambda <= u0 (reproduces the '
+                                      'non-convergent cases of §5.4)')
+
+    CONSTRAINTS = (
+        Constraint('lam > u0 (eq. 5.35; set allow_nonconvergent to study lam <= u0)',
+                   lambda p: p['allow_nonconvergent'] or p['lam'] > p['u0']),
+    )
+
+
+class KhanLaw:
+    """Khan's 2-sliding law on one channel (direct form), stepped every ``dt`` seconds.
+
+    Internal state: ``u2``, the integrated part of the control. ``step(y)`` returns ``u``
+    for the sample ``y`` and advances ``u2`` to the next sample.
+    """
+
+    name = 'khan'
+    Gains = KhanGains
+    schema = Schema.from_dataclass(KhanGains)
+    internal_names = ('u2',)
+
+    def __init__(self, gains: KhanGains | None = None, dt: float = 1e-3):
+        if not dt > 0:
+            msg = f'sample time must be > 0, got {dt}'
+            raise ValueError(msg)
+        self.gains = gains or KhanGains()
+        self.dt = dt
+        self.u2 = 0.0
+
+    def set_gains(self, gains: KhanGains) -> None:
+        """Change gains between samples; the internal state carries over."""
+        self.gains = gains
+
+    def reset(self) -> None:
+        self.u2 = 0.0
+
+    def internal(self) -> tuple[float, ...]:
+        return (self.u2,)
+
+    def takeover(self, u_now: float, y: float) -> None:
+        """Set ``u2`` so that the next output for measurement ``y`` equals ``u_now``."""
+        self.u2 = float(u_now) + self.gains.lam * float(np.sign(y))
+
+    def step(self, y: float) -> float:
+        g = self.gains
+        sign_y = float(np.sign(y))
+        u = -g.lam * sign_y + self.u2
+        rate = -g.k * u if abs(u) > g.u0 else -g.W * sign_y
+        self.u2 += self.dt * rate
+        return u

@@ -1,0 +1,72 @@
+"""The shape every plant model has: named signals, ``f(t, x, u, d)``, ``h(x)`` and limits.
+
+A model is plain data plus two functions, as in python-control's ``NonlinearIOSystem``: the
+right-hand side ``f(t, x, u, d)`` of ``x' = f`` and the output map ``y = h(x)``. ``d`` holds
+the disturbance inputs (load torque, leak, road change, ...), which a simulation takes from a
+schedule, so that the model itself has no clock and no hidden state.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+class ModelError(ValueError):
+    """Raised for inconsistent model parameters or signals."""
+
+
+class Model(abc.ABC):
+    """A continuous-time plant ``x' = f(t, x, u, d)``, ``y = h(x)``.
+
+    Subclasses set the class attributes below and implement :meth:`f` and :meth:`h`.
+
+    Attributes
+    ----------
+    name
+        Short identifier used in messages and bags (``"motor"``).
+    state_names, input_names, output_names, disturbance_names
+        Names of the entries of ``x``, ``u``, ``y`` and ``d``, in order.
+    """
+
+    name: str
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    disturbance_names: tuple[str, ...] = ()
+
+    @abc.abstractmethod
+    def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
+        """Right-hand side of ``x' = f(t, x, u, d)``."""
+
+    @abc.abstractmethod
+    def h(self, x: FloatArray) -> FloatArray:
+        """Outputs ``y = h(x)``."""
+
+    @abc.abstractmethod
+    def input_limits(self) -> tuple[FloatArray, FloatArray]:
+        """Lower and upper bounds of the physical input, elementwise."""
+
+    @abc.abstractmethod
+    def initial_state(self) -> FloatArray:
+        """The documented starting state ``x(0)``."""
+
+    def limit_input(self, u: Sequence[float] | FloatArray) -> FloatArray:
+        """Clip ``u`` to the input limits; refuse a wrong size or a non-finite value."""
+        u = np.asarray(u, dtype=float)
+        if u.shape != (len(self.input_names),):
+            msg = f'{self.name}: expected {len(self.input_names)} inputs {self.input_names}, got shape {u.shape}'
+            raise ModelError(msg)
+        if not np.all(np.isfinite(u)):
+            msg = f'{self.name}: non-finite input {u.tolist()}'
+            raise ModelError(msg)
+        lower, upper = self.input_limits()
+        return np.clip(u, lower, upper)
+
+    def zero_disturbance(self) -> FloatArray:
+        return np.zeros(len(self.disturbance_names))
