@@ -1,0 +1,55 @@
+"""Lockstep closed-loop throughput between separate processes over DDS.
+
+Runs the motor_position scenario (plant, controller and, optionally, the recorder as three
+processes) for a few seconds of sim time with each executor, and prints plant steps per
+second of wall clock, as ratios to the first row (the Python SingleThreadedExecutor without
+recording). Each run gets its own ROS_DOMAIN_ID. Usage: python bench/bench_lockstep.py [sim_s]
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+
+def hosm() -> str:
+    return str(Path(sys.prefix) / 'bin' / 'hosm')
+
+
+def run(executor: str, record: bool, duration: float, domain: int) -> float:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               FASTDDS_BUILTIN_TRANSPORTS='UDPv4', HOSM_EXECUTOR=executor)
+    with tempfile.TemporaryDirectory() as tmp:
+        args = [hosm(), 'launch', 'motor_position', '--duration', str(duration), '--timeout', '300',
+                '--bag', str(Path(tmp) / 'bag'), '--no-summary']
+        if not record:
+            args.append('--no-record')
+        out = subprocess.run(args, env=env, capture_output=True, text=True, timeout=600)
+    match = re.search(r'\(([0-9]+) steps/s\)', out.stdout + out.stderr)
+    if out.returncode != 0 or not match:
+        raise SystemExit(f'run failed ({executor}, record={record}):\n{out.stderr[-2000:]}')
+    return float(match.group(1))
+
+
+def main() -> int:
+    duration = float(sys.argv[1]) if len(sys.argv) > 1 else 5.0
+    domain = random.randrange(1, 150)
+    rows = []
+    for i, (executor, record) in enumerate([('single', False), ('events', False),
+                                            ('single', True), ('events', True)]):
+        rows.append((executor, record, run(executor, record, duration, domain + i)))
+    base = rows[0][2]
+    print(f'lockstep motor_position, dt = 1 ms, {duration:g} s of sim time, {os.cpu_count()} cores')
+    print(f'{"executor":<10}{"recorder":<10}{"steps/s":>10}{"x real time":>13}{"ratio":>8}')
+    for executor, record, rate in rows:
+        print(f'{executor:<10}{"yes" if record else "no":<10}{rate:>10.0f}{rate / 1000:>13.2f}{rate / base:>8.2f}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

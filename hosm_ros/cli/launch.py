@@ -1,0 +1,197 @@
+"""``hosm launch <scenario>``: start a scenario's nodes as processes, run, stop, report.
+
+The recorder is started with the other nodes; the plant waits until every controller and the
+recorder listen before step 0, so nothing of the run is missed. The run ends when the plant
+has integrated ``duration`` seconds of sim time (or on Ctrl-C / SIGTERM, or a wall-clock
+``--timeout``): plant and controllers are stopped first, then the recorder, which finalises
+the bag. A node that dies before the end stops the run with an error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import datetime
+from pathlib import Path
+
+import yaml
+
+from hosm_ros import scenario as scenario_mod
+from hosm_ros.cli.run import executables
+
+
+def add_parser(verbs: argparse._SubParsersAction) -> None:
+    p = verbs.add_parser('launch', help='run a scenario from params/scenarios and record it')
+    p.add_argument('scenario', help='scenario name (params/scenarios/<name>.yaml) or a path')
+    p.add_argument('--bag', help='bag directory to create (default: <bag-dir>/<scenario>_<time>)')
+    p.add_argument('--bag-dir', default='bags', help='folder for bags (default: ./bags)')
+    p.add_argument('--timeout', type=float, default=0.0, help='wall-clock limit in s (0: none)')
+    p.add_argument('--duration', type=float, help='override the scenario\'s sim duration (s)')
+    p.add_argument('--set', action='append', default=[], metavar='NODE:NAME=VALUE',
+                   help='override a node parameter, e.g. controller:u0=0.3 (repeatable)')
+    p.add_argument('--no-record', action='store_true', help='run without the recorder (no bag)')
+    p.add_argument('--no-summary', action='store_true', help='do not print the run summary')
+    p.set_defaults(func=main)
+
+
+def params_dir() -> Path:
+    from ament_index_python.packages import get_package_share_directory
+    return Path(get_package_share_directory('hosm_ros')) / 'params'
+
+
+def _overrides(items: list[str]) -> dict[str, dict[str, object]]:
+    result: dict[str, dict[str, object]] = {}
+    for item in items:
+        node, sep, rest = item.partition(':')
+        name, eq, value = rest.partition('=')
+        if not sep or not eq or not node or not name:
+            raise SystemExit(f'--set takes NODE:NAME=VALUE, not {item!r}')
+        result.setdefault(node, {})[name] = yaml.safe_load(value)
+    return result
+
+
+class Run:
+    """The processes of one scenario run."""
+
+    def __init__(self, scn: scenario_mod.Scenario, bag: Path, overrides: dict[str, dict[str, object]]):
+        self.scenario = scn
+        self.bag = bag
+        self.overrides = overrides
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self.workdir = Path(tempfile.mkdtemp(prefix='hosm_launch_'))
+
+    def command(self, exe: Path, name: str, files: list[Path], params: dict[str, object]) -> list[str]:
+        run_file = self.workdir / f'{name}.yaml'
+        run_file.write_text(yaml.safe_dump({name: {'ros__parameters': params}}), encoding='utf-8')
+        args = [str(exe), '--ros-args', '-r', f'__node:={name}']
+        for f in [*files, run_file]:
+            args += ['--params-file', str(f)]
+        return args
+
+    def start(self) -> None:
+        exes = executables()
+        scn = self.scenario
+        for node in scn.nodes:
+            if node.executable not in exes:
+                raise SystemExit(f'scenario {scn.name}: no executable {node.executable!r} in hosm_ros')
+        unknown = set(self.overrides) - {n.name for n in scn.nodes} - {'recorder'}
+        if unknown:
+            raise SystemExit(f'--set names unknown node(s) {", ".join(sorted(unknown))}')
+        if scn.record.get('enabled', True):
+            custom = [f'scenario={scn.name}', f'plant={scn.plant.name}',
+                      f'controllers={",".join(n.name for n in scn.controllers)}', f'mode={scn.mode}']
+            rec = {'output': str(self.bag), 'custom_data': custom,
+                   'storage': scn.record.get('storage', 'mcap'),
+                   'compression': scn.record.get('compression', 'none'),
+                   'topics': list(scn.record.get('topics') or [])}
+            if not rec['topics']:
+                rec.pop('topics')
+            rec.update(self.overrides.get('recorder', {}))
+            self._spawn('recorder', self.command(exes['recorder'], 'recorder', [], rec))
+        for node in scn.nodes:
+            params = {**node.parameters, **scn.node_parameters(node), **self.overrides.get(node.name, {})}
+            self._spawn(node.name, self.command(exes[node.executable], node.name, list(node.params_files), params))
+
+    def _spawn(self, name: str, cmd: list[str]) -> None:
+        # Own session: a terminal's Ctrl-C reaches only the launcher, which stops the
+        # nodes in order (recorder last) so the bag gets everything.
+        self.procs[name] = subprocess.Popen(cmd, start_new_session=True)
+
+    def wait(self, timeout: float, stop: dict[str, bool]) -> tuple[bool, str]:
+        """Until the plant finishes, a node dies, the timeout passes or a stop is requested."""
+        plant = self.procs[self.scenario.plant.name]
+        start = time.monotonic()
+        while True:
+            if stop['requested']:
+                return False, 'interrupted'
+            code = plant.poll()
+            if code is not None:
+                return code == 0, 'plant finished' if code == 0 else f'plant exited with code {code}'
+            for name, proc in self.procs.items():
+                if proc is not plant and proc.poll() is not None:
+                    return False, f'{name} exited early with code {proc.returncode}'
+            if timeout and time.monotonic() - start > timeout:
+                return False, f'timed out after {timeout:g} s wall clock'
+            time.sleep(0.02)
+
+    def stop(self) -> list[str]:
+        """Stop every node (recorder last); report the ones that did not exit cleanly."""
+        problems = []
+        order = [n for n in self.procs if n != 'recorder'] + (['recorder'] if 'recorder' in self.procs else [])
+        for group in ([n for n in order if n != 'recorder'], ['recorder']):
+            group = [n for n in group if n in self.procs]
+            for name in group:
+                if self.procs[name].poll() is None:
+                    self.procs[name].send_signal(signal.SIGINT)
+            for name in group:
+                proc = self.procs[name]
+                try:
+                    proc.wait(timeout=15.0)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+                    problems.append(f'{name} did not stop within 15 s and was killed')
+                if proc.returncode not in (0, -signal.SIGINT):
+                    problems.append(f'{name} exited with code {proc.returncode}')
+        for f in self.workdir.iterdir():
+            f.unlink()
+        self.workdir.rmdir()
+        return problems
+
+
+def main(args: argparse.Namespace) -> int:
+    pdir = params_dir()
+    try:
+        scn = scenario_mod.load(scenario_mod.find(args.scenario, pdir), pdir)
+    except scenario_mod.ScenarioError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    if args.duration is not None and not args.duration > 0:
+        print('error: --duration must be > 0', file=sys.stderr)
+        return 2
+    record = {**scn.record, 'enabled': False} if args.no_record else scn.record
+    scn = dataclasses.replace(scn, duration=args.duration or scn.duration, record=record)
+    bag = Path(args.bag) if args.bag else Path(args.bag_dir) / f'{scn.name}_{datetime.now():%Y%m%d_%H%M%S}'
+    from hosm_ros.bag.writer import BagError, check_output
+    try:
+        check_output(bag)
+    except BagError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    bag.parent.mkdir(parents=True, exist_ok=True)
+    stop = {'requested': False}
+
+    def request_stop(signum: int, frame: object) -> None:
+        stop['requested'] = True
+
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    print(f'hosm launch: {scn.name} ({scn.mode}, {scn.duration:g} s sim time), bag {bag}', flush=True)
+    run = Run(scn, bag, _overrides(args.set))
+    wall = time.monotonic()
+    try:
+        run.start()
+        ok, why = run.wait(args.timeout, stop)
+    finally:
+        problems = run.stop()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    wall = time.monotonic() - wall
+    print(f'hosm launch: {why} after {wall:.1f} s wall clock', flush=True)
+    for problem in problems:
+        print(f'hosm launch: {problem}', file=sys.stderr)
+    if scn.record.get('enabled', True) and (bag / 'metadata.yaml').is_file():
+        if not args.no_summary:
+            from hosm_ros.bag.summary import format_summary, summarize
+            print(format_summary(summarize(bag)))
+        else:
+            print(f'bag: {bag}')
+    if why == 'interrupted':
+        return 130
+    return 0 if ok and not problems else 1
+
+

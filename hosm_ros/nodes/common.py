@@ -1,0 +1,93 @@
+"""What every hosm_ros node shares: topic names, QoS, and a clean ``main``.
+
+``run(node_factory)`` initialises rclpy without its own signal handlers, installs handlers
+for SIGINT and SIGTERM that only ask the node to stop, spins until then (or until the node
+says it has finished), lets the node finish its work (the recorder drains and closes its
+bag) and shuts down without a traceback.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from hosm_ros.environment import ensure_ament_prefix
+
+STATE_TOPIC = 'plant/state'
+COMMAND_TOPIC = 'plant/command'
+STATUS_TOPIC = '~/status'
+CLOCK_TOPIC = '/clock'
+
+#: Data topics: reliable, keep-last with room for a slow subscriber such as the recorder.
+DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+#: Latched status: late joiners get the last message.
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class HosmNode(Node):
+    """A node that can finish by itself (``finished``) and be asked to stop."""
+
+    finished = False
+    exit_code = 0
+
+    def on_stop(self, executor: Executor) -> None:
+        """Called once after spinning ends, before the node is destroyed."""
+
+
+def make_executor() -> Executor:
+    """rclpy's C++ events executor (about 1.4x the steps per second of the Python one in
+    lockstep, see bench/); ``HOSM_EXECUTOR=single`` selects the SingleThreadedExecutor."""
+    if os.environ.get('HOSM_EXECUTOR', 'events') == 'single':
+        return SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor()
+
+
+def run(factory: Callable[[], HosmNode], args: Sequence[str] | None = None) -> int:
+    """Create the node with ``factory`` and spin it until it finishes or a signal arrives."""
+    ensure_ament_prefix()
+    rclpy.init(args=list(sys.argv if args is None else args),
+               signal_handler_options=SignalHandlerOptions.NO)
+    stop = {'requested': False}
+
+    def request_stop(signum: int, frame: object) -> None:
+        stop['requested'] = True
+
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    node: HosmNode | None = None
+    executor = make_executor()
+    code = 0
+    try:
+        node = factory()
+        executor.add_node(node)
+        while not stop['requested'] and not node.finished:
+            executor.spin_once(timeout_sec=0.05)
+        code = node.exit_code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, OSError) as exc:
+        # Configuration errors: say what is wrong, no traceback.
+        name = node.get_name() if node else os.path.basename(sys.argv[0])
+        print(f'[{name}] error: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            try:
+                node.on_stop(executor)
+            finally:
+                node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return code

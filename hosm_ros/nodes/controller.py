@@ -1,0 +1,126 @@
+"""Controller node: one control law from ``hosm_ros.control`` on a plant's state topic.
+
+Subscribes to ``plant/state``; publishes ``plant/command`` (hosm_msgs/ControlCommand) and
+``~/status`` (hosm_msgs/ControllerStatus) for every new state. ``algorithm`` (read-only)
+chooses the law; its gains, the sliding variable and the reference are parameters, validated
+by the law's schema and changeable while running (effective from the next state).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from rclpy.clock import Clock, ClockType
+
+from hosm_msgs.msg import ControlCommand, ControllerStatus, PlantState
+from hosm_ros.control.controller import LAWS, Controller, controller_schema
+from hosm_ros.control.sliding import SurfaceError
+from hosm_ros.nodes.common import COMMAND_TOPIC, DATA_QOS, STATE_TOPIC, STATUS_TOPIC, HosmNode, run
+from hosm_ros.nodes.params import SchemaParameters
+from plant_sim.schema import Schema, param
+
+
+@dataclass(frozen=True)
+class ControllerNodeSettings:
+    algorithm: str = param('khan', doc='control law', choices=tuple(LAWS), read_only=True)
+    dt: float = param(1e-3, unit='s', doc='sample time of the law (the plant\'s control period)',
+                      min=0.0, min_exclusive=True, read_only=True)
+    required_subscribers: int = param(1, doc='command subscribers to wait for before answering', min=0)
+
+
+NODE_SCHEMA = Schema.from_dataclass(ControllerNodeSettings)
+
+
+class ControllerNode(HosmNode):
+    def __init__(self):
+        super().__init__('controller')
+        node = SchemaParameters(self, NODE_SCHEMA, self._settings_changed)
+        self.settings = NODE_SCHEMA.build(ControllerNodeSettings, node.values)
+        self.controller = Controller(self.settings.algorithm, dt=self.settings.dt)
+        self._params = SchemaParameters(self, controller_schema(self.settings.algorithm),
+                                        self._gains_changed, defaults=self.controller.values)
+        self.controller.configure(self._params.values)
+        self._command_pub = self.create_publisher(ControlCommand, COMMAND_TOPIC, DATA_QOS)
+        self._status_pub = self.create_publisher(ControllerStatus, STATUS_TOPIC, DATA_QOS)
+        self.create_subscription(PlantState, STATE_TOPIC, self._on_state, DATA_QOS)
+        self._last_step = -1
+        self._last_command: ControlCommand | None = None
+        self._waiting: PlantState | None = None
+        self.create_timer(0.01, self._answer_waiting, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._failed_reason = ''
+        self._advisories: list[str] = []
+        self._report_advisories()
+        self.get_logger().info(f'{self.settings.algorithm} controller, dt={self.settings.dt:g} s')
+
+    def _settings_changed(self, changes: dict[str, Any]) -> None:
+        self.settings = NODE_SCHEMA.build(ControllerNodeSettings, {**self.settings.__dict__, **changes})
+
+    def _gains_changed(self, changes: dict[str, Any]) -> None:
+        self.controller.configure(changes)
+        self._failed_reason = ''
+        shown = ', '.join(f'{k}={v}' for k, v in changes.items())
+        self.get_logger().info(f'parameters set: {shown} (from the next step)')
+        self._report_advisories()
+
+    def _report_advisories(self) -> None:
+        self._advisories = self.controller.advisories()
+        for advisory in self._advisories:
+            self.get_logger().warning(f'advisory: {advisory}')
+
+    def _ready(self) -> bool:
+        n = self.settings.required_subscribers
+        return (self._command_pub.get_subscription_count() >= n
+                and self._status_pub.get_subscription_count() >= n - 1)
+
+    def _answer_waiting(self) -> None:
+        if self._waiting is not None and self._ready():
+            self._on_state(self._waiting)
+
+    def _on_state(self, msg: PlantState) -> None:
+        if msg.final or msg.step < self._last_step:
+            return
+        if msg.step == self._last_step:
+            if self._last_command is not None:
+                self._command_pub.publish(self._last_command)  # the plant asked again
+            return
+        if not self._ready():
+            self._waiting = msg  # answered as soon as every subscriber listens
+            return
+        self._waiting = None
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        try:
+            result = self.controller.step(t, msg.output, msg.output_names)
+        except SurfaceError as exc:
+            if str(exc) != self._failed_reason:
+                self._failed_reason = str(exc)
+                self.get_logger().error(f'cannot control this plant: {exc}')
+            return
+        if not math.isfinite(result.u):
+            self.get_logger().error(f'step {msg.step}: non-finite command from s={result.s}; not sent')
+            return
+        self._last_step = msg.step
+        # The command first: the plant waits for it; the status only goes to observers.
+        command = ControlCommand(header=msg.header, step=msg.step, controller=self.get_name(),
+                                 input_names=list(msg.input_names), input=[result.u])
+        self._last_command = command
+        self._command_pub.publish(command)
+        status = ControllerStatus()
+        status.header.stamp = msg.header.stamp
+        status.step = msg.step
+        status.controller = self.get_name()
+        status.algorithm = self.settings.algorithm
+        status.active = True
+        status.reference = [result.reference]
+        status.error = [self.controller.tracking_error(msg.output, msg.output_names, result.reference)]
+        status.sliding_variable = [result.s]
+        status.command = [result.u]
+        internal = self.controller.internal()
+        status.internal_names, status.internal = list(internal), list(internal.values())
+        status.advisories = self._advisories
+        self._status_pub.publish(status)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run(ControllerNode, args)

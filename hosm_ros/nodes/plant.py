@@ -1,0 +1,227 @@
+"""Plant node: a ``plant_sim`` model stepped in lockstep with its controller, or in real time.
+
+Publishes ``plant/state`` (hosm_msgs/PlantState) and ``/clock``; subscribes to
+``plant/command`` (hosm_msgs/ControlCommand). Parameters: the node settings below, the
+model's parameters (``plant_sim``'s dataclass for the model) and the simulation settings,
+all validated; one parameter per disturbance input (e.g. ``load_torque``), live.
+
+- ``lockstep``: state k is published, and step k is integrated only when the command for
+  step k has arrived; an unanswered state is published again after ``resend_period``.
+- ``realtime``: a wall-clock timer steps the plant every ``dt`` with the last command held;
+  periods without a fresh command and commands that come too late are counted.
+"""
+
+from __future__ import annotations
+
+import array
+import dataclasses
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from rclpy.clock import Clock, ClockType
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from hosm_msgs.msg import ControlCommand, PlantState
+from hosm_ros.nodes.common import CLOCK_TOPIC, COMMAND_TOPIC, DATA_QOS, STATE_TOPIC, HosmNode, run
+from hosm_ros.nodes.params import SchemaParameters
+from plant_sim import MODELS, ModelError, Simulation, SimulationSettings
+from plant_sim.schema import ParamSpec, Schema, SchemaError, param
+
+
+@dataclass(frozen=True)
+class PlantNodeSettings:
+    """How the plant node runs (not the physics)."""
+
+    model: str = param('motor', doc='plant model', choices=tuple(MODELS), read_only=True)
+    mode: str = param('lockstep', doc='lockstep: wait for each command; realtime: wall-clock steps',
+                      choices=('lockstep', 'realtime'), read_only=True)
+    duration: float = param(0.0, unit='s', doc='sim time after which the run ends (0: run until stopped)', min=0.0)
+    required_subscribers: int = param(1, doc='state subscribers to wait for before step 0', min=0)
+    required_clock_subscribers: int = param(0, doc='/clock subscribers to wait for before step 0', min=0)
+    initial_state: tuple[float, ...] = param([], doc='x(0) (empty: the model\'s documented start)', read_only=True)
+    resend_period: float = param(0.5, unit='s (wall)', doc='lockstep: publish an unanswered state again after this',
+                                 min=0.0, min_exclusive=True)
+
+
+NODE_SCHEMA = Schema.from_dataclass(PlantNodeSettings)
+#: Wall-clock seconds the plant stays up after its final state (DDS delivery to late readers).
+LINGER = 0.25
+SIM_SCHEMA = Schema.from_dataclass(SimulationSettings)
+
+
+def stamp(k: int, dt: float) -> Time:
+    ns = round(k * dt * 1e9)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _doubles(values: np.ndarray) -> array.array:
+    """float64[] fields take an array('d') without checking element by element."""
+    return array.array('d', np.asarray(values, dtype=np.float64).tobytes())
+
+
+class PlantNode(HosmNode):
+    def __init__(self, default_model: str = 'motor', node_name: str = 'plant'):
+        super().__init__(node_name)
+        node = SchemaParameters(self, NODE_SCHEMA, self._settings_changed, defaults={'model': default_model})
+        self.settings = NODE_SCHEMA.build(PlantNodeSettings, node.values)
+        model_type, params_type = MODELS[self.settings.model]
+        model_schema = Schema.from_dataclass(params_type)
+        disturbance_schema = Schema([
+            ParamSpec(name, 'double', 0.0, doc=f'disturbance input {name} (model units), live')
+            for name in model_type.disturbance_names])
+        names = [set(s.specs) for s in (NODE_SCHEMA, SIM_SCHEMA, model_schema, disturbance_schema)]
+        if sum(map(len, names)) != len(set().union(*names)):
+            msg = f'parameter names of model {self.settings.model} clash with the node\'s'
+            raise SchemaError(msg)
+        self._model_params = SchemaParameters(self, model_schema, self._model_changed)
+        self._sim_params = SchemaParameters(self, SIM_SCHEMA, self._sim_changed)
+        self._disturbances = SchemaParameters(self, disturbance_schema, self._disturbance_changed)
+        model = model_type(model_schema.build(params_type, self._model_params.values))
+        sim_settings = SIM_SCHEMA.build(SimulationSettings, self._sim_params.values)
+        x0 = self.settings.initial_state or None
+        try:
+            self.sim = Simulation(model, sim_settings, x0)
+        except ModelError as exc:
+            raise ValueError(str(exc)) from exc
+        self.sim.d = np.array([self._disturbances.values[n] for n in model.disturbance_names])
+        self._names = (list(model.state_names), list(model.output_names), list(model.input_names),
+                       list(model.disturbance_names))
+        self._params_type = params_type
+        self._model_schema = model_schema
+        self.dt = sim_settings.dt
+
+        self._state_pub = self.create_publisher(PlantState, STATE_TOPIC, DATA_QOS)
+        self._clock_pub = self.create_publisher(ClockMsg, CLOCK_TOPIC, DATA_QOS)
+        self.create_subscription(ControlCommand, COMMAND_TOPIC, self._on_command, DATA_QOS)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.started = False
+        self.missed = self.late = self.rejected = 0
+        self._last_publish = 0.0
+        self._finished_at: float | None = None
+        self._held_u = self.sim.u
+        self._held_step = -1
+        if self.settings.mode == 'lockstep':
+            self.create_timer(0.02, self._lockstep_tick, clock=steady)
+        else:
+            self.create_timer(self.dt, self._realtime_tick, clock=steady)
+        self.get_logger().info(
+            f'{model.name} plant, {self.settings.mode}, dt={self.dt:g} s, '
+            f'waiting for {self.settings.required_subscribers} subscriber(s)')
+
+    # -- parameters -------------------------------------------------------------------
+    def _settings_changed(self, changes: dict[str, Any]) -> None:
+        self.settings = dataclasses.replace(self.settings, **changes)
+
+    def _model_changed(self, changes: dict[str, Any]) -> None:
+        params = self._model_schema.build(self._params_type, self._model_params.values)
+        self.sim.model = type(self.sim.model)(params)
+
+    def _sim_changed(self, changes: dict[str, Any]) -> None:
+        self.sim.configure(SIM_SCHEMA.build(SimulationSettings, self._sim_params.values))
+
+    def _disturbance_changed(self, changes: dict[str, Any]) -> None:
+        self.sim.d = np.array([self._disturbances.values[n] for n in self.sim.model.disturbance_names])
+
+    # -- stepping ---------------------------------------------------------------------
+    def _ready(self) -> bool:
+        s = self.settings
+        return (self._state_pub.get_subscription_count() >= s.required_subscribers
+                and self._clock_pub.get_subscription_count() >= s.required_clock_subscribers)
+
+    def _is_final(self) -> bool:
+        d = self.settings.duration
+        return d > 0 and self.sim.k * self.dt >= d - 1e-9 * self.dt
+
+    def _publish_state(self) -> None:
+        model, sim = self.sim.model, self.sim
+        t = stamp(sim.k, self.dt)
+        self._clock_pub.publish(ClockMsg(clock=t))
+        msg = PlantState()
+        msg.header.stamp = t
+        msg.step = sim.k
+        msg.plant = model.name
+        msg.mode = self.settings.mode
+        msg.final = self._is_final()
+        msg.state_names, msg.output_names, msg.input_names, msg.disturbance_names = self._names
+        msg.state, msg.output = _doubles(sim.x), _doubles(sim.measure())
+        msg.input, msg.disturbance = _doubles(sim.u), _doubles(sim.d)
+        msg.commands_missed, msg.commands_late, msg.commands_rejected = self.missed, self.late, self.rejected
+        self._state_msg = msg
+        self._state_pub.publish(msg)
+        self._last_publish = time.monotonic()
+        if msg.final:
+            self._finish()
+
+    def _finish(self) -> None:
+        wall = time.monotonic() - self._started_at
+        self.get_logger().info(
+            f'run complete: {self.sim.k} steps, t = {self.sim.t:g} s in {wall:.3f} s wall clock '
+            f'({self.sim.k / wall:.0f} steps/s); commands missed {self.missed}, late {self.late}, '
+            f'rejected {self.rejected}')
+        self._finished_at = time.monotonic()
+
+    def _command_input(self, msg: ControlCommand) -> np.ndarray:
+        """The input a command asks for, or the one in force if the command is unusable."""
+        try:
+            return self.sim.model.limit_input(np.asarray(msg.input, dtype=float))
+        except ModelError as exc:
+            self.rejected += 1
+            self.get_logger().error(f'command for step {msg.step} refused ({exc}); holding {self.sim.u.tolist()}')
+            return self.sim.u
+
+    def _start(self) -> None:
+        self.started = True
+        self._started_at = time.monotonic()
+        self._publish_state()
+
+    def _linger(self) -> bool:
+        """After the final state, keep the writers alive briefly so it reaches every reader."""
+        if self._finished_at is not None and time.monotonic() - self._finished_at > LINGER:
+            self.finished = True
+        return self._finished_at is not None
+
+    def _lockstep_tick(self) -> None:
+        if self._linger():
+            return
+        if not self.started:
+            if self._ready():
+                self._start()
+        elif time.monotonic() - self._last_publish > self.settings.resend_period:
+            self._state_pub.publish(self._state_msg)
+            self._last_publish = time.monotonic()
+
+    def _on_command(self, msg: ControlCommand) -> None:
+        if not self.started or self._finished_at is not None:
+            return
+        if self.settings.mode == 'realtime':
+            if msg.step < self.sim.k:
+                self.late += 1
+            self._held_u, self._held_step = self._command_input(msg), msg.step
+            return
+        if msg.step != self.sim.k:
+            return  # a duplicate answer to a state published again
+        self.sim.step(self._command_input(msg))
+        self._publish_state()
+
+    def _realtime_tick(self) -> None:
+        if self._linger():
+            return
+        if not self.started:
+            if self._ready():
+                self._start()
+            return
+        if self._held_step != self.sim.k:
+            self.missed += 1
+        self.sim.step(self._held_u)
+        self._publish_state()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run(lambda: PlantNode('motor', 'plant'), args)
+
+
+def motor_main(args: list[str] | None = None) -> int:
+    return run(lambda: PlantNode('motor', 'motor_plant'), args)

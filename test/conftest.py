@@ -1,0 +1,172 @@
+"""Shared test fixtures: each test's own DDS domain, node processes, a ROS probe node."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import random
+import signal
+import subprocess
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from hosm_ros.environment import ensure_ament_prefix
+
+ROOT = Path(__file__).resolve().parent.parent
+ensure_ament_prefix()
+
+# A random base per test session, one domain per test: other DDS users on the machine and
+# earlier test runs stay out of the way. Domain ids 1..200 are valid for Fast DDS over UDP.
+_DOMAINS = itertools.count(random.Random(os.getpid() ^ time.time_ns()).randrange(0, 200))
+
+
+def pytest_configure(config):
+    config.addinivalue_line('markers', 'ros: starts real ROS 2 nodes over DDS')
+
+
+@pytest.fixture
+def ros_env() -> dict[str, str]:
+    """Environment for processes of one test: own ROS_DOMAIN_ID, discovery on localhost."""
+    env = dict(os.environ)
+    env.update({
+        'ROS_DOMAIN_ID': str(1 + next(_DOMAINS) % 200),
+        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+        'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4',
+        'PYTHONUNBUFFERED': '1',
+        'RCUTILS_COLORIZED_OUTPUT': '0',
+    })
+    return env
+
+
+def executable(name: str) -> str:
+    """A node executable where `ros2 run` finds it (lib/hosm_ros), or the hosm command."""
+    from hosm_ros.cli.run import executables
+    return str(executables()[name])
+
+
+class Proc:
+    """A node or command in its own process, output kept in files for the test to read."""
+
+    def __init__(self, args: list[str], env: dict[str, str], log_dir: Path, name: str):
+        self.name = name
+        self.out_path = log_dir / f'{name}.out'
+        self.err_path = log_dir / f'{name}.err'
+        self._out = self.out_path.open('wb')
+        self._err = self.err_path.open('wb')
+        self.popen = subprocess.Popen(args, env=env, stdout=self._out, stderr=self._err,
+                                      stdin=subprocess.DEVNULL, start_new_session=True)
+
+    @property
+    def stdout(self) -> str:
+        if not self._out.closed:
+            self._out.flush()
+        return self.out_path.read_text(errors='replace')
+
+    @property
+    def stderr(self) -> str:
+        if not self._err.closed:
+            self._err.flush()
+        return self.err_path.read_text(errors='replace')
+
+    def send(self, sig: int = signal.SIGINT) -> None:
+        if self.popen.poll() is None:
+            self.popen.send_signal(sig)
+
+    def wait(self, timeout: float = 30.0) -> int:
+        try:
+            return self.popen.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.popen.kill()
+            self.popen.wait()
+            pytest.fail(f'{self.name} did not exit within {timeout} s\n{self.stderr[-3000:]}')
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 20.0) -> int:
+        self.send(sig)
+        code = self.wait(timeout)
+        self._out.close()
+        self._err.close()
+        return code
+
+
+@pytest.fixture
+def spawn(ros_env, tmp_path):
+    """Start processes; every one still running at the end of the test is stopped."""
+    procs: list[Proc] = []
+    counter = itertools.count()
+
+    def start(args: list[str], name: str | None = None, env: dict[str, str] | None = None) -> Proc:
+        proc = Proc(args, env or ros_env, tmp_path, name or f'proc{next(counter)}')
+        procs.append(proc)
+        return proc
+
+    yield start
+    for proc in procs:
+        if proc.popen.poll() is None:
+            proc.stop(signal.SIGKILL)
+
+
+def hosm(*args: str, env: dict[str, str], timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
+    """Run the hosm command to completion."""
+    return subprocess.run([executable('hosm'), *args], env=env, capture_output=True, text=True,
+                          timeout=timeout, stdin=subprocess.DEVNULL)
+
+
+class Probe:
+    """A node of the test's own, in a private rclpy context on the test's domain."""
+
+    def __init__(self, domain: int):
+        import rclpy
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node('probe', context=self.context)
+        from rclpy.executors import SingleThreadedExecutor
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def collect(self, msg_type, topic: str) -> list:
+        from hosm_ros.nodes.common import DATA_QOS
+        messages: list = []
+        self.node.create_subscription(msg_type, topic, messages.append, DATA_QOS)
+        return messages
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                pytest.fail(f'timed out after {timeout} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def run(self, args: list[str], env: dict[str, str], timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
+        """Run a command to completion while this node keeps taking its messages."""
+        with subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              stdin=subprocess.DEVNULL) as proc:
+            self.spin_until(lambda: proc.poll() is not None, timeout, ' '.join(args))
+            out, err = proc.communicate()
+        return subprocess.CompletedProcess(args, proc.returncode, out, err)
+
+    def spin_for(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def probe(ros_env):
+    p = Probe(int(ros_env['ROS_DOMAIN_ID']))
+    yield p
+    p.close()
+
+
+def assert_clean_exit(proc: Proc, code: int) -> None:
+    assert code == 0, f'{proc.name} exited with {code}\n{proc.stderr[-3000:]}'
+    assert 'Traceback' not in proc.stderr + proc.stdout, proc.stderr[-3000:]
+

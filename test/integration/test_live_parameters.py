@@ -1,0 +1,88 @@
+"""Gains set live through the standard parameter services take effect; bad ones are refused."""
+
+from __future__ import annotations
+
+import pytest
+
+from conftest import assert_clean_exit, executable, hosm
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def running_loop(spawn, probe):
+    """A motor plant and a Khan controller in lockstep, running until stopped."""
+    from hosm_msgs.msg import ControllerStatus
+    plant = spawn([executable('motor_plant'), '--ros-args', '-p', 'duration:=0.0'], 'plant')
+    controller = spawn([executable('controller'), '--ros-args', '-p', 'use_sim_time:=true'], 'controller')
+    statuses = probe.collect(ControllerStatus, '/controller/status')
+    probe.spin_until(lambda: len(statuses) > 50, 30, 'the loop to run (discovery, first steps)')
+    return plant, controller, statuses
+
+
+def largest_jump(statuses) -> float:
+    """Largest change of u between consecutive steps: 2 lambda when sign(s) flips."""
+    return max(abs(b.command[0] - a.command[0]) for a, b in zip(statuses, statuses[1:]) if b.step == a.step + 1)
+
+
+def hosm_set(probe, env, *words):
+    return probe.run([executable('hosm'), 'param', *words], env)
+
+
+def test_a_gain_set_live_takes_effect_from_the_next_steps(running_loop, probe, ros_env):
+    plant, controller, statuses = running_loop
+    result = hosm_set(probe, ros_env, 'set', '/controller', 'reference', '2.5')
+    assert result.returncode == 0 and 'successful' in result.stdout, result.stderr
+    probe.spin_until(lambda: statuses[-1].reference[0] == 2.5 and abs(statuses[-1].error[0]) < 0.05,
+                     30, 'the motor to reach the new reference')
+    refs = [s.reference[0] for s in statuses]
+    switch = refs.index(2.5)
+    assert set(refs[:switch]) == {0.0} and set(refs[switch:]) == {2.5}, 'switched once, at one step'
+    steps = [s.step for s in statuses]
+    assert steps == sorted(steps) and len(set(steps)) == len(steps)
+    settled = len(statuses)
+    probe.spin_until(lambda: len(statuses) > settled + 300, 20, 'steps at the set point')
+    assert largest_jump(statuses[settled:]) <= 2 * 0.294 + 0.01       # lambda = 0.294
+    result = hosm_set(probe, ros_env, 'set', '/controller', 'lam', '2')   # an integer, coerced
+    assert result.returncode == 0, result.stderr
+    changed = len(statuses)
+    probe.spin_until(lambda: len(statuses) > changed + 300, 20, 'steps after the gain change')
+    assert largest_jump(statuses[changed:]) > 3.0                      # 2 lambda = 4 at a sign flip
+    got = hosm('param', 'get', '/controller', 'lam', env=ros_env)
+    assert got.stdout.strip() == 'Double value is: 2.0'
+
+
+@pytest.mark.parametrize(('name', 'value', 'reason'), [
+    ('lam', '0.1', 'lam > u0'),
+    ('u0', 'nan', 'u0'),
+    ('k', '-1.0', 'k'),
+    ('surface_gains', '[1.0]', 'one entry per surface_outputs entry'),
+    ('algorithm', 'pid', 'read-only'),
+])
+def test_a_refused_value_keeps_the_old_one(running_loop, probe, ros_env, name, value, reason):
+    before = hosm('param', 'get', '/controller', name, env=ros_env).stdout
+    result = hosm_set(probe, ros_env, 'set', '/controller', name, value)
+    assert result.returncode == 1
+    assert reason in result.stderr, result.stderr
+    assert hosm('param', 'get', '/controller', name, env=ros_env).stdout == before
+    # and the loop goes on
+    _, _, statuses = running_loop
+    n = len(statuses)
+    probe.spin_until(lambda: len(statuses) > n + 20, 20, 'further steps')
+
+
+def test_stopping_the_nodes_is_clean(running_loop):
+    plant, controller, _ = running_loop
+    for proc in (controller, plant):
+        assert_clean_exit(proc, proc.stop())
+
+
+def test_plant_refuses_bad_parameters_too(running_loop, ros_env):
+    result = hosm('param', 'set', '/motor_plant', 'voltage_limit', '0.0', env=ros_env)
+    assert result.returncode == 1 and 'voltage_limit must be > 0' in result.stderr
+    result = hosm('param', 'set', '/motor_plant', 'dt', '0.01', env=ros_env)
+    assert result.returncode == 1
+    ok = hosm('param', 'set', '/motor_plant', 'load_torque', '30', env=ros_env)
+    assert ok.returncode == 0, ok.stderr
+    listed = hosm('param', 'list', '/motor_plant', env=ros_env).stdout.split()
+    assert {'a12', 'voltage_limit', 'load_torque', 'substeps', 'mode', 'duration'} <= set(listed)

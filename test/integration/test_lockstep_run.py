@@ -1,0 +1,136 @@
+"""A whole scenario over real DDS: separate processes, lockstep, recorded, read back."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import Reader
+
+from conftest import executable, hosm
+
+pytestmark = pytest.mark.ros
+
+DURATION = 1.0      # s of sim time
+STEPS = 1000        # at dt = 1 ms
+RECORDED = {
+    '/plant/state': 'hosm_msgs/msg/PlantState',
+    '/plant/command': 'hosm_msgs/msg/ControlCommand',
+    '/controller/status': 'hosm_msgs/msg/ControllerStatus',
+    '/clock': 'rosgraph_msgs/msg/Clock',
+    '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',
+}
+DETERMINISTIC = ('/plant/state', '/plant/command', '/controller/status', '/clock')
+
+
+def launch(bag: Path, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    result = hosm('launch', 'motor_position', '--duration', str(DURATION), '--bag', str(bag),
+                  '--timeout', '120', env=env, timeout=180)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    assert 'Traceback' not in result.stdout + result.stderr
+    return result
+
+
+def raw_messages(bag: Path) -> dict[str, list[bytes]]:
+    out: dict[str, list[bytes]] = {}
+    with Reader(bag) as reader:
+        for conn, _, raw in reader.messages():
+            out.setdefault(conn.topic, []).append(bytes(raw))
+    return out
+
+
+@pytest.fixture(scope='module')
+def two_runs(tmp_path_factory, request):
+    """Two runs of the same scenario, each on its own domain."""
+    from conftest import _DOMAINS  # noqa: PLC0415
+    import os
+    bags = []
+    for name in ('a', 'b'):
+        env = dict(os.environ, ROS_DOMAIN_ID=str(1 + next(_DOMAINS) % 200),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', FASTDDS_BUILTIN_TRANSPORTS='UDPv4')
+        bag = tmp_path_factory.mktemp('runs') / name
+        result = launch(bag, env)
+        bags.append((bag, result))
+    return bags
+
+
+def test_bag_has_every_topic_with_its_type(two_runs):
+    bag, result = two_runs[0]
+    with AnyReader([bag]) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        for topic, msgtype in RECORDED.items():
+            assert types.get(topic) == msgtype, types
+        decoded = 0
+        for conn, _, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            decoded += 1
+        assert decoded == sum(c.msgcount for c in reader.connections) > 4 * STEPS
+    assert f'bag: {bag}' in result.stdout
+
+
+def test_counts_match_the_steps(two_runs):
+    bag, _ = two_runs[0]
+    steps: dict[str, list[int]] = {}
+    finals = []
+    with AnyReader([bag]) as reader:
+        for conn, _, raw in reader.messages([c for c in reader.connections if c.topic in DETERMINISTIC]):
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == '/plant/state':
+                finals.append(msg.final)
+            if hasattr(msg, 'step'):
+                steps.setdefault(conn.topic, []).append(int(msg.step))
+    assert steps['/plant/state'] == list(range(STEPS + 1))
+    assert finals == [False] * STEPS + [True]
+    assert steps['/plant/command'] == list(range(STEPS))
+    assert steps['/controller/status'] == list(range(STEPS))
+
+
+def test_two_lockstep_runs_record_identical_contents(two_runs):
+    (a, _), (b, _) = two_runs
+    ra, rb = raw_messages(a), raw_messages(b)
+    for topic in DETERMINISTIC:
+        assert len(ra[topic]) == len(rb[topic]) > STEPS - 1, topic
+        assert ra[topic] == rb[topic], topic
+
+
+def test_metadata_is_version_9_mcap_with_offered_qos(two_runs):
+    bag, _ = two_runs[0]
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['version'] == 9
+    assert meta['storage_identifier'] == 'mcap'
+    assert meta['custom_data']['scenario'] == 'motor_position'
+    topics = {t['topic_metadata']['name']: t for t in meta['topics_with_message_count']}
+    qos = topics['/plant/state']['topic_metadata']['offered_qos_profiles']
+    assert qos and qos[0]['reliability'] == 'reliable' and qos[0]['durability'] == 'volatile'
+    assert topics['/plant/state']['topic_metadata']['type_description_hash'].startswith('RIHS01_')
+
+
+def test_an_independent_mcap_reader_decodes_from_the_embedded_schemas(two_runs):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    bag, _ = two_runs[0]
+    (mcap_file,) = bag.glob('*.mcap')
+    with mcap_file.open('rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None and summary.chunk_indexes, 'the file is indexed'
+        assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
+        assert reader.get_header().profile == 'ros2'
+        outputs = {}
+        for schema, channel, message, decoded in reader.iter_decoded_messages(topics=['/plant/state']):
+            outputs[decoded.step] = list(decoded.output)
+    assert len(outputs) == STEPS + 1
+    assert len(outputs[STEPS]) == 4
+
+
+def test_hosm_bag_info_reports_topics_and_counts(two_runs, ros_env):
+    bag, _ = two_runs[0]
+    result = hosm('bag', 'info', str(bag), env=ros_env)
+    assert result.returncode == 0, result.stderr
+    assert 'Storage id:        mcap' in result.stdout
+    assert f'Topic: /plant/state' in result.stdout and f'Count: {STEPS + 1}' in result.stdout
+    assert 'scenario:          motor_position' in result.stdout
+    assert executable('hosm')

@@ -1,0 +1,93 @@
+"""Real-time mode, and stopping at any moment: clean exits and a bag that is always readable."""
+
+from __future__ import annotations
+
+import re
+import signal
+import time
+from pathlib import Path
+
+import pytest
+from rosbags.highlevel import AnyReader
+
+from conftest import assert_clean_exit, executable
+
+pytestmark = pytest.mark.ros
+
+
+def read_states(bag: Path) -> list:
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == '/plant/state']
+        return [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(conns)]
+
+
+def test_realtime_run_keeps_the_wall_clock_and_counts_missing_commands(spawn, tmp_path):
+    bag = tmp_path / 'rt'
+    run = spawn([executable('hosm'), 'launch', 'motor_position', '--duration', '2.0', '--bag', str(bag),
+                 '--set', 'motor_plant:mode=realtime', '--timeout', '60'], 'launch')
+    assert_clean_exit(run, run.wait(90))
+    match = re.search(r'2000 steps, t = 2 s in ([0-9.]+) s wall clock', run.stdout + run.stderr)
+    assert match, run.stdout[-2000:]
+    assert 1.9 < float(match.group(1)) < 2.5      # real time: 2 s of sim time take 2 s
+    states = read_states(bag)
+    assert [s.step for s in states] == list(range(2001))
+    assert {s.mode for s in states} == {'realtime'}
+    last = states[-1]
+    # every period either had its command in time or was counted as missed
+    assert 0 <= last.commands_missed < 2000
+    assert last.commands_rejected == 0
+    assert abs(last.output[0] - 5.90256) < 0.05, 'still tracks the 200 deg step'
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_stopping_the_launcher_mid_run_leaves_a_finalised_bag(spawn, tmp_path, sig):
+    bag = tmp_path / 'stopped'
+    run = spawn([executable('hosm'), 'launch', 'motor_position', '--duration', '60', '--bag', str(bag)],
+                'launch')
+    deadline = time.monotonic() + 30
+    while not list(bag.glob('*.mcap')) or list(bag.glob('*.mcap'))[0].stat().st_size < 2**20:
+        assert time.monotonic() < deadline, run.stderr[-2000:]
+        assert run.popen.poll() is None, run.stderr[-2000:]
+        time.sleep(0.1)
+    code = run.stop(sig, timeout=30)
+    assert code == 130, run.stderr[-2000:]
+    assert 'Traceback' not in run.stdout + run.stderr
+    assert (bag / 'metadata.yaml').is_file()
+    states = read_states(bag)
+    assert len(states) > 100
+    assert [s.step for s in states] == list(range(len(states)))
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_node_stopped_by_a_signal_exits_cleanly(spawn, sig):
+    for name in ('motor_plant', 'controller'):
+        proc = spawn([executable(name)], name)
+        time.sleep(1.0)
+        assert proc.popen.poll() is None, proc.stderr
+        assert_clean_exit(proc, proc.stop(sig))
+
+
+def test_recorder_alone_finalises_its_bag_on_sigterm(spawn, tmp_path):
+    bag = tmp_path / 'idle'
+    rec = spawn([executable('recorder'), '--ros-args', '-p', f'output:={bag}'], 'recorder')
+    deadline = time.monotonic() + 20
+    while not bag.exists():
+        assert time.monotonic() < deadline and rec.popen.poll() is None, rec.stderr
+        time.sleep(0.05)
+    assert_clean_exit(rec, rec.stop(signal.SIGTERM))
+    with AnyReader([bag]) as reader:
+        assert reader.message_count >= 0
+
+
+@pytest.mark.parametrize(('output', 'reason'), [
+    ('/proc/hosm_cannot_write_here/bag', 'cannot create bag /proc/hosm_cannot_write_here/bag'),
+    ('EXISTING', 'exists already'),
+])
+def test_recorder_refuses_a_bad_output_at_once(spawn, tmp_path, output, reason):
+    if output == 'EXISTING':
+        output = str(tmp_path)
+    rec = spawn([executable('recorder'), '--ros-args', '-p', f'output:={output}'], 'recorder')
+    code = rec.wait(15)
+    assert code == 2
+    assert f'[recorder] error: ' in rec.stderr and reason in rec.stderr
+    assert 'Traceback' not in rec.stderr

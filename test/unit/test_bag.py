@@ -1,0 +1,101 @@
+"""Bags written by BagWriter round-trip through rosbags and an independent MCAP reader."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from hosm_ros.bag.reader import format_info, info, messages
+from hosm_ros.bag.summary import summarize
+from hosm_ros.bag.typestore import typestore_with
+from hosm_ros.bag.writer import BagError, BagWriter, QosInfo
+
+STATE = 'hosm_msgs/msg/PlantState'
+STATUS = 'hosm_msgs/msg/ControllerStatus'
+RELIABLE = QosInfo(history=1, depth=1000, reliability=1, durability=2, deadline_ns=0, lifespan_ns=0,
+                   liveliness=1, liveliness_lease_ns=0)
+
+
+def state(store, k: int, theta: float):
+    t = store.types['builtin_interfaces/msg/Time'](sec=k // 1000, nanosec=(k % 1000) * 1_000_000)
+    header = store.types['std_msgs/msg/Header'](stamp=t, frame_id='')
+    return store.types[STATE](
+        header=header, step=k, plant='motor', mode='lockstep', final=False,
+        state_names=['theta'], state=np.array([theta]), output_names=['theta'], output=np.array([theta]),
+        input_names=['voltage'], input=np.array([0.0]), disturbance_names=[], disturbance=np.array([]),
+        commands_missed=0, commands_late=0, commands_rejected=0)
+
+
+def status(store, k: int, ref: float, err: float):
+    t = store.types['builtin_interfaces/msg/Time'](sec=k // 1000, nanosec=(k % 1000) * 1_000_000)
+    header = store.types['std_msgs/msg/Header'](stamp=t, frame_id='')
+    return store.types[STATUS](
+        header=header, step=k, controller='controller', algorithm='khan', active=True,
+        reference=np.array([ref]), error=np.array([err]), sliding_variable=np.array([0.0]),
+        command=np.array([0.1 * (-1) ** k]), internal_names=['u2'], internal=np.array([0.0]), advisories=[])
+
+
+@pytest.mark.parametrize(('storage', 'compression'), [('mcap', 'none'), ('mcap', 'zstd'),
+                                                     ('sqlite3', 'none'), ('sqlite3', 'zstd')])
+def test_round_trip(tmp_path, storage, compression):
+    store = typestore_with([STATE, STATUS])
+    path = tmp_path / 'bag'
+    writer = BagWriter(path, storage, compression, {'scenario': 'unit'})
+    writer.add_topic('/plant/state', STATE, [RELIABLE])
+    writer.add_topic('/controller/status', STATUS, [RELIABLE])
+    for k in range(200):
+        writer.write('/plant/state', k * 1_000_000, bytes(store.serialize_cdr(state(store, k, 0.01 * k), STATE)))
+        ref = 1.0 if k < 100 else 2.0
+        writer.write('/controller/status', k * 1_000_000,
+                     bytes(store.serialize_cdr(status(store, k, ref, 0.5 - k / 1000), STATUS)))
+    writer.close()
+    got = [(t, m.step) for t, _, m in messages(path, ['/plant/state'])]
+    assert got == [('/plant/state', k) for k in range(200)]
+    summary = info(path)
+    assert summary.storage == storage and summary.message_count == 400
+    assert summary.custom_data == {'scenario': 'unit'}
+    assert 'Topic: /plant/state' in format_info(summary)
+    # the definitions travel in the bag: a reader with only the core types decodes it
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_KILTED)) as reader:
+        assert {c.msgtype for c in reader.connections} == {STATE, STATUS}
+    run = summarize(path)
+    assert run.steps == 199
+    ends = [(s.reference, round(s.final_error, 6)) for s in run.segments['controller']]
+    assert ends == [(1.0, round(0.5 - 99 / 1000, 6)), (2.0, round(0.5 - 199 / 1000, 6))]
+
+
+def test_mcap_is_readable_without_this_project(tmp_path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    store = typestore_with([STATE])
+    path = tmp_path / 'bag'
+    writer = BagWriter(path, 'mcap', 'zstd')
+    writer.add_topic('/plant/state', STATE, [RELIABLE])
+    for k in range(50):
+        writer.write('/plant/state', k, bytes(store.serialize_cdr(state(store, k, k), STATE)))
+    writer.close()
+    (mcap_file,) = path.glob('*.mcap')
+    with mcap_file.open('rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        steps = [d.step for _, _, _, d in reader.iter_decoded_messages()]
+        chunks = reader.get_summary().chunk_indexes
+    assert steps == list(range(50))
+    assert chunks and {c.compression for c in chunks} == {'zstd'}
+
+
+def test_refuses_to_overwrite_or_write_where_it_cannot(tmp_path):
+    with pytest.raises(BagError, match='exists already'):
+        BagWriter(tmp_path)
+    with pytest.raises(BagError, match='cannot create bag'):
+        BagWriter('/proc/no/such/bag')
+    with pytest.raises(BagError, match='storage must be one of'):
+        BagWriter(tmp_path / 'x', storage='rosbag1')
+
+
+def test_unknown_message_package_is_a_clear_error(tmp_path):
+    writer = BagWriter(tmp_path / 'bag')
+    with pytest.raises(BagError, match='not installed'):
+        writer.add_topic('/x', 'no_such_pkg/msg/Thing')
+    writer.close()
