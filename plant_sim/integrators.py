@@ -11,16 +11,20 @@ from plant_sim.model import FloatArray
 RightHandSide = Callable[[float, FloatArray], FloatArray]
 
 
+def _substep(dt: float, substeps: int) -> float:
+    if substeps < 1:
+        msg = f'substeps must be >= 1, got {substeps}'
+        raise ValueError(msg)
+    return dt / substeps
+
+
 def rk4(rhs: RightHandSide, t: float, x: FloatArray, dt: float, substeps: int = 1) -> FloatArray:
     """Advance ``x' = rhs(t, x)`` from ``t`` by ``dt`` with classical Runge-Kutta 4.
 
     The interval is split into ``substeps`` equal steps; the caller holds the input constant
     (zero-order hold) inside ``rhs``. Local error O(h^5) per sub-step, h = dt / substeps.
     """
-    if substeps < 1:
-        msg = f'substeps must be >= 1, got {substeps}'
-        raise ValueError(msg)
-    h = dt / substeps
+    h = _substep(dt, substeps)
     x = np.array(x, dtype=float)
     for i in range(substeps):
         ti = t + i * h
@@ -34,10 +38,7 @@ def rk4(rhs: RightHandSide, t: float, x: FloatArray, dt: float, substeps: int = 
 
 def euler(rhs: RightHandSide, t: float, x: FloatArray, dt: float, substeps: int = 1) -> FloatArray:
     """Explicit Euler with ``substeps`` sub-steps (for comparison and very cheap models)."""
-    if substeps < 1:
-        msg = f'substeps must be >= 1, got {substeps}'
-        raise ValueError(msg)
-    h = dt / substeps
+    h = _substep(dt, substeps)
     x = np.array(x, dtype=float)
     for i in range(substeps):
         x = x + h * rhs(t + i * h, x)

@@ -20,20 +20,20 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
     a.set_defaults(func=_summary)
 
 
-def _info(args: argparse.Namespace) -> int:
+def _report(make_text) -> int:
+    """Print what ``make_text()`` returns; a bag that cannot be read is an error, not a traceback."""
     try:
-        print(format_info(info(args.bag)))
+        print(make_text())
     except BagError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 1
     return 0
+
+
+def _info(args: argparse.Namespace) -> int:
+    return _report(lambda: format_info(info(args.bag)))
 
 
 def _summary(args: argparse.Namespace) -> int:
     from hosm_ros.bag.summary import format_summary, summarize
-    try:
-        print(format_summary(summarize(args.bag)))
-    except BagError as exc:
-        print(f'error: {exc}', file=sys.stderr)
-        return 1
-    return 0
+    return _report(lambda: format_summary(summarize(args.bag)))

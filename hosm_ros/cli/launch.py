@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import shutil
 import signal
 import subprocess
 import sys
@@ -138,10 +139,19 @@ class Run:
                     problems.append(f'{name} did not stop within 15 s and was killed')
                 if proc.returncode not in (0, -signal.SIGINT):
                     problems.append(f'{name} exited with code {proc.returncode}')
-        for f in self.workdir.iterdir():
-            f.unlink()
-        self.workdir.rmdir()
+        shutil.rmtree(self.workdir, ignore_errors=True)
         return problems
+
+
+def _bag_report(bag: Path, summary: bool) -> str:
+    from hosm_ros.bag.summary import format_summary, summarize
+    from hosm_ros.bag.writer import BagError
+    if not summary:
+        return f'bag: {bag}'
+    try:
+        return format_summary(summarize(bag))
+    except BagError as exc:
+        return f'bag: {bag} cannot be read: {exc}'
 
 
 def main(args: argparse.Namespace) -> int:
@@ -184,12 +194,8 @@ def main(args: argparse.Namespace) -> int:
     print(f'hosm launch: {why} after {wall:.1f} s wall clock', flush=True)
     for problem in problems:
         print(f'hosm launch: {problem}', file=sys.stderr)
-    if scn.record.get('enabled', True) and (bag / 'metadata.yaml').is_file():
-        if not args.no_summary:
-            from hosm_ros.bag.summary import format_summary, summarize
-            print(format_summary(summarize(bag)))
-        else:
-            print(f'bag: {bag}')
+    if scn.record.get('enabled', True):
+        print(_bag_report(bag, summary=not args.no_summary))
     if why == 'interrupted':
         return 130
     return 0 if ok and not problems else 1

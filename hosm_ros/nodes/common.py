@@ -70,17 +70,18 @@ def run(factory: Callable[[], HosmNode], args: Sequence[str] | None = None) -> i
     code = 0
     try:
         node = factory()
-        executor.add_node(node)
-        while not stop['requested'] and not node.finished:
-            executor.spin_once(timeout_sec=0.05)
-        code = node.exit_code
+    except (ValueError, OSError) as exc:
+        # A configuration error (bad parameter, unusable bag path): say what, no traceback.
+        print(f'[{os.path.basename(sys.argv[0])}] error: {exc}', file=sys.stderr)
+        code = 2
+    try:
+        if node is not None:
+            executor.add_node(node)
+            while not stop['requested'] and not node.finished:
+                executor.spin_once(timeout_sec=0.05)
+            code = node.exit_code
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, OSError) as exc:
-        # Configuration errors: say what is wrong, no traceback.
-        name = node.get_name() if node else os.path.basename(sys.argv[0])
-        print(f'[{name}] error: {exc}', file=sys.stderr)
-        code = 2
     finally:
         if node is not None:
             try:
