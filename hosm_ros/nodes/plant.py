@@ -103,6 +103,7 @@ class PlantNode(HosmNode):
         self._finished_at: float | None = None
         self._held_u = self.sim.u
         self._held_step = -1
+        self._clock_start: float | None = None
         if self.settings.mode == 'lockstep':
             self.create_timer(0.02, self._lockstep_tick, clock=steady)
         else:
@@ -183,40 +184,58 @@ class PlantNode(HosmNode):
             self.finished = True
         return self._finished_at is not None
 
+    def _resend_unanswered(self) -> None:
+        if time.monotonic() - self._last_publish > self.settings.resend_period:
+            self._state_pub.publish(self._state_msg)
+            self._last_publish = time.monotonic()
+
     def _lockstep_tick(self) -> None:
         if self._linger():
             return
         if not self.started:
             if self._ready():
                 self._start()
-        elif time.monotonic() - self._last_publish > self.settings.resend_period:
-            self._state_pub.publish(self._state_msg)
-            self._last_publish = time.monotonic()
+        else:
+            self._resend_unanswered()
 
     def _on_command(self, msg: ControlCommand) -> None:
         if not self.started or self._finished_at is not None:
             return
         if self.settings.mode == 'realtime':
-            if msg.step < self.sim.k:
+            if self._clock_start is None:
+                if msg.step != 0:
+                    return
+                # The loop is closed: real time starts now, with step 0 on time.
+                self._clock_start = self._started_at = time.monotonic()
+            elif msg.step < self.sim.k:
                 self.late += 1
             self._held_u, self._held_step = self._command_input(msg), msg.step
+            self._realtime_steps()
             return
         if msg.step != self.sim.k:
             return  # a duplicate answer to a state published again
         self.sim.step(self._command_input(msg))
         self._publish_state()
 
+    def _realtime_steps(self) -> None:
+        """Integrate every period the wall clock has reached (late ticks skip none)."""
+        now = time.monotonic()
+        while self._finished_at is None and self._clock_start + self.sim.k * self.dt <= now:
+            if self._held_step != self.sim.k:
+                self.missed += 1
+            self.sim.step(self._held_u)
+            self._publish_state()
+
     def _realtime_tick(self) -> None:
         if self._linger():
             return
         if not self.started:
             if self._ready():
-                self._start()
-            return
-        if self._held_step != self.sim.k:
-            self.missed += 1
-        self.sim.step(self._held_u)
-        self._publish_state()
+                self._start()  # state 0; the clock starts with its command
+        elif self._clock_start is None:
+            self._resend_unanswered()
+        else:
+            self._realtime_steps()
 
 
 def main(args: list[str] | None = None) -> int:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import signal
+import subprocess
 import time
 from pathlib import Path
 
@@ -22,21 +23,23 @@ def read_states(bag: Path) -> list:
 
 
 def test_realtime_run_keeps_the_wall_clock_and_counts_missing_commands(spawn, tmp_path):
+    # 200 Hz: the plant-controller round trip over DDS fits in a period on this machine
+    # (at 1 kHz most commands arrive a period late, which the counters show; see README)
     bag = tmp_path / 'rt'
     run = spawn([executable('hosm'), 'launch', 'motor_position', '--duration', '2.0', '--bag', str(bag),
-                 '--set', 'motor_plant:mode=realtime', '--timeout', '60'], 'launch')
+                 '--set', 'motor_plant:mode=realtime', '--set', 'motor_plant:dt=0.005',
+                 '--set', 'controller:dt=0.005', '--timeout', '60'], 'launch')
     assert_clean_exit(run, run.wait(90))
-    match = re.search(r'2000 steps, t = 2 s in ([0-9.]+) s wall clock', run.stdout + run.stderr)
+    match = re.search(r'400 steps, t = 2 s in ([0-9.]+) s wall clock', run.stdout + run.stderr)
     assert match, run.stdout[-2000:]
-    assert 1.9 < float(match.group(1)) < 2.5      # real time: 2 s of sim time take 2 s
+    assert 1.95 < float(match.group(1)) < 2.1     # real time: 2 s of sim time take 2 s
     states = read_states(bag)
-    assert [s.step for s in states] == list(range(2001))
+    assert [s.step for s in states] == list(range(401))
     assert {s.mode for s in states} == {'realtime'}
     last = states[-1]
-    # every period either had its command in time or was counted as missed
-    assert 0 <= last.commands_missed < 2000
-    assert last.commands_rejected == 0
-    assert abs(last.output[0] - 5.90256) < 0.05, 'still tracks the 200 deg step'
+    assert last.commands_missed < 40, 'at most 10 % of the periods without a fresh command'
+    assert last.commands_late <= last.commands_missed and last.commands_rejected == 0
+    assert abs(last.output[0] - 5.90256) < 0.1, 'still tracks the 200 deg step'
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
@@ -45,7 +48,7 @@ def test_stopping_the_launcher_mid_run_leaves_a_finalised_bag(spawn, tmp_path, s
     run = spawn([executable('hosm'), 'launch', 'motor_position', '--duration', '60', '--bag', str(bag)],
                 'launch')
     deadline = time.monotonic() + 30
-    while not list(bag.glob('*.mcap')) or list(bag.glob('*.mcap'))[0].stat().st_size < 2**20:
+    while not list(bag.rglob('*.mcap')) or list(bag.rglob('*.mcap'))[0].stat().st_size < 2**20:
         assert time.monotonic() < deadline, run.stderr[-2000:]
         assert run.popen.poll() is None, run.stderr[-2000:]
         time.sleep(0.1)
@@ -91,3 +94,28 @@ def test_recorder_refuses_a_bad_output_at_once(spawn, tmp_path, output, reason):
     assert code == 2
     assert f'[recorder] error: ' in rec.stderr and reason in rec.stderr
     assert 'Traceback' not in rec.stderr
+
+
+def test_nodes_do_not_outlive_a_killed_launcher(spawn, tmp_path):
+    bag = tmp_path / 'orphan'
+    run = spawn([executable('hosm'), 'launch', 'motor_position', '--duration', '60', '--bag', str(bag)], 'launch')
+    deadline = time.monotonic() + 30
+    while not list(bag.rglob('*.mcap')):
+        assert time.monotonic() < deadline, run.stderr[-2000:]
+        time.sleep(0.1)
+    children = [int(p) for p in subprocess.run(['pgrep', '-P', str(run.popen.pid)], capture_output=True,
+                                               text=True).stdout.split()]
+    assert len(children) == 3, children                    # plant, controller, recorder
+    run.stop(signal.SIGKILL)
+    deadline = time.monotonic() + 20
+    while any(Path(f'/proc/{pid}').exists() and 'zombie' not in _state(pid) for pid in children):
+        assert time.monotonic() < deadline, 'nodes still running after their launcher was killed'
+        time.sleep(0.1)
+    assert (bag / 'metadata.yaml').is_file(), 'the recorder finalised the bag on its SIGTERM'
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f'/proc/{pid}/status').read_text().split('State:')[1].split('\n')[0].lower()
+    except (OSError, IndexError):
+        return 'zombie'
