@@ -50,14 +50,15 @@ def executable(name: str) -> str:
 class Proc:
     """A node or command in its own process, output kept in files for the test to read."""
 
-    def __init__(self, args: list[str], env: dict[str, str], log_dir: Path, name: str):
+    def __init__(self, args: list[str], env: dict[str, str], log_dir: Path, name: str,
+                 preexec: Callable[[], None] | None = None):
         self.name = name
         self.out_path = log_dir / f'{name}.out'
         self.err_path = log_dir / f'{name}.err'
         self._out = self.out_path.open('wb')
         self._err = self.err_path.open('wb')
         self.popen = subprocess.Popen(args, env=env, stdout=self._out, stderr=self._err,
-                                      stdin=subprocess.DEVNULL, start_new_session=True)
+                                      stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=preexec)
 
     @property
     def stdout(self) -> str:
@@ -97,8 +98,9 @@ def spawn(ros_env, tmp_path):
     procs: list[Proc] = []
     counter = itertools.count()
 
-    def start(args: list[str], name: str | None = None, env: dict[str, str] | None = None) -> Proc:
-        proc = Proc(args, env or ros_env, tmp_path, name or f'proc{next(counter)}')
+    def start(args: list[str], name: str | None = None, env: dict[str, str] | None = None,
+              preexec: Callable[[], None] | None = None) -> Proc:
+        proc = Proc(args, env or ros_env, tmp_path, name or f'proc{next(counter)}', preexec)
         procs.append(proc)
         return proc
 

@@ -44,6 +44,10 @@ class BagInfo:
 def info(path: str | Path) -> BagInfo:
     """What ``ros2 bag info`` tells about a bag (metadata.yaml, checked against the storage)."""
     path = Path(path)
+    if path.is_dir() and not (path / 'metadata.yaml').exists():
+        msg = (f'{path} has no metadata.yaml: its recorder stopped before closing it. '
+               f'Recover what it holds with: hosm bag reindex {path}')
+        raise BagError(msg)
     try:
         meta = yaml.safe_load((path / 'metadata.yaml').read_text(encoding='utf-8'))['rosbag2_bagfile_information']
         with Reader(path) as reader:

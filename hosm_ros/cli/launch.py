@@ -10,6 +10,7 @@ the bag. A node that dies before the end stops the run with an error.
 from __future__ import annotations
 
 import argparse
+import ctypes
 import dataclasses
 import shutil
 import signal
@@ -56,6 +57,15 @@ def _overrides(items: list[str]) -> dict[str, dict[str, object]]:
     return result
 
 
+def _terminate_with_parent() -> None:
+    """In the child before exec: SIGTERM when the launcher dies (Linux PR_SET_PDEATHSIG)."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass  # not Linux: the launcher still stops its nodes on SIGINT/SIGTERM
+
+
 class Run:
     """The processes of one scenario run."""
 
@@ -100,13 +110,15 @@ class Run:
 
     def _spawn(self, name: str, cmd: list[str]) -> None:
         # Own session: a terminal's Ctrl-C reaches only the launcher, which stops the
-        # nodes in order (recorder last) so the bag gets everything.
-        self.procs[name] = subprocess.Popen(cmd, start_new_session=True)
+        # nodes in order (recorder last) so the bag gets everything. Should the launcher
+        # itself be killed, each node gets SIGTERM instead of running on as an orphan.
+        self.procs[name] = subprocess.Popen(cmd, start_new_session=True, preexec_fn=_terminate_with_parent)
 
     def wait(self, timeout: float, stop: dict[str, bool]) -> tuple[bool, str]:
         """Until the plant finishes, a node dies, the timeout passes or a stop is requested."""
         plant = self.procs[self.scenario.plant.name]
         start = time.monotonic()
+        recorder_reported = False
         while True:
             if stop['requested']:
                 return False, 'interrupted'
@@ -114,8 +126,16 @@ class Run:
             if code is not None:
                 return code == 0, 'plant finished' if code == 0 else f'plant exited with code {code}'
             for name, proc in self.procs.items():
-                if proc is not plant and proc.poll() is not None:
-                    return False, f'{name} exited early with code {proc.returncode}'
+                if proc is plant or proc.poll() is None:
+                    continue
+                if name == 'recorder':
+                    # A recorder that cannot write (full disk) does not stop the experiment.
+                    if not recorder_reported:
+                        recorder_reported = True
+                        print(f'hosm launch: the recorder stopped (code {proc.returncode}); the run goes on '
+                              'unrecorded', file=sys.stderr, flush=True)
+                    continue
+                return False, f'{name} exited early with code {proc.returncode}'
             if timeout and time.monotonic() - start > timeout:
                 return False, f'timed out after {timeout:g} s wall clock'
             time.sleep(0.02)

@@ -9,6 +9,7 @@ and finalised when the node stops: on SIGINT/SIGTERM it first drains what has ar
 from __future__ import annotations
 
 import importlib
+import re
 import struct
 import time
 from dataclasses import dataclass
@@ -20,7 +21,7 @@ from rclpy.executors import Executor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from hosm_ros.bag.writer import COMPRESSIONS, STORAGES, BagError, BagWriter, QosInfo
-from hosm_ros.nodes.common import HosmNode, run
+from hosm_ros.nodes.common import CLOCK_TOPIC, HosmNode, run
 from hosm_ros.nodes.params import SchemaParameters
 from plant_sim.schema import Schema, param
 
@@ -32,6 +33,16 @@ class RecorderSettings:
     compression: str = param('none', doc='zstd: compressed MCAP chunks (sqlite3: per message)',
                              choices=COMPRESSIONS, read_only=True)
     topics: tuple[str, ...] = param([], doc='topics to record (empty: every topic discovered)', read_only=True)
+    topic_regex: str = param('', doc='record only topics matching this regular expression (empty: all)',
+                             read_only=True)
+    exclude_regex: str = param('', doc='do not record topics matching this regular expression', read_only=True)
+    max_bag_size: int = param(0, unit='bytes', doc='start a new storage file at this size (0: never)', min=0,
+                              read_only=True)
+    max_bag_duration: float = param(0.0, unit='s', doc='start a new storage file after this span of bag time '
+                                    '(0: never)', min=0.0, read_only=True)
+    flush_period: float = param(1.0, unit='s (wall)', doc='put what was received on disk this often; '
+                                'a killed recorder loses at most this much', min=0.0, min_exclusive=True,
+                                read_only=True)
     custom_data: tuple[str, ...] = param([], doc='key=value pairs stored in metadata.yaml', read_only=True)
     timestamps: str = param('sim', doc='bag timestamps: sim (the last /clock recorded, like ros2 bag '
                             '--use-sim-time) or wall (system time)', choices=('sim', 'wall'), read_only=True)
@@ -81,26 +92,47 @@ class RecorderNode(HosmNode):
         output = self.settings.output or datetime.now().strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
         custom = dict(item.split('=', 1) for item in self.settings.custom_data if '=' in item)
         try:
-            self.bag = BagWriter(output, self.settings.storage, self.settings.compression, custom)
+            self._include = re.compile(self.settings.topic_regex) if self.settings.topic_regex else None
+            self._exclude = re.compile(self.settings.exclude_regex) if self.settings.exclude_regex else None
+        except re.error as exc:
+            raise ValueError(f'bad topic regular expression: {exc}') from exc
+        try:
+            self.bag = BagWriter(output, self.settings.storage, self.settings.compression, custom,
+                                 self.settings.max_bag_size, round(self.settings.max_bag_duration * 1e9))
         except BagError as exc:
             raise ValueError(str(exc)) from exc
         self._wanted = {self.resolve_topic_name(t) for t in self.settings.topics}
-        # Sim time from the /clock messages recorded here: no time source of its own.
+        self._failed = False
+        # Sim time from the /clock messages taken here: no time source of its own.
         self._sim_time = self.settings.timestamps == 'sim'
-        if self._sim_time and self._wanted:
-            self._wanted.add('/clock')
         self._now_ns = 0
+        self._record_clock = self._selected(CLOCK_TOPIC)
         self._recorded: dict[str, Any] = {}
         self._last_message = time.monotonic()
         # A wall-clock timer: sim time stands still until the plant starts.
-        self.create_timer(self.settings.discovery_period, self._discover,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self.settings.discovery_period, self._discover, clock=steady)
+        self.create_timer(self.settings.flush_period, self._flush, clock=steady)
         self._discover()
         self.get_logger().info(f'recording to {self.bag.path} ({self.settings.storage})')
 
+    def _selected(self, topic: str) -> bool:
+        """Whether the user asked for ``topic`` (list, include and exclude patterns)."""
+        if self._wanted and topic not in self._wanted:
+            return False
+        if self._include and not self._include.search(topic):
+            return False
+        return not (self._exclude and self._exclude.search(topic))
+
+    def _subscribed(self, topic: str) -> bool:
+        """Selected, or /clock, which gives sim-time timestamps even when not recorded."""
+        return self._selected(topic) or (self._sim_time and topic == CLOCK_TOPIC)
+
     def _discover(self) -> None:
+        if self._failed:
+            return
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._recorded or (self._wanted and topic not in self._wanted):
+            if topic in self._recorded or not self._subscribed(topic):
                 continue
             if len(types) != 1:
                 self.get_logger().warning(f'{topic} has several types {types}; not recorded')
@@ -112,7 +144,8 @@ class RecorderNode(HosmNode):
             msgtype = types[0]
             try:
                 cls = message_class(msgtype)
-                self.bag.add_topic(topic, msgtype, [_qos_info(q) for q in offered])
+                if self._selected(topic):
+                    self.bag.add_topic(topic, msgtype, [_qos_info(q) for q in offered])
             except (ImportError, AttributeError, ValueError, BagError) as exc:
                 self.get_logger().warning(f'{topic} ({msgtype}) not recorded: {exc}')
                 self._recorded[topic] = None
@@ -122,22 +155,48 @@ class RecorderNode(HosmNode):
                 _subscription_qos(offered), raw=True)
 
     def _on_message(self, topic: str, data: bytes) -> None:
-        if self._sim_time:
-            if topic == '/clock':
-                self._now_ns = clock_stamp_ns(data)
-            stamp = self._now_ns
-        else:
-            stamp = time.time_ns()
-        self.bag.write(topic, stamp, data)
+        if self._sim_time and topic == CLOCK_TOPIC:
+            self._now_ns = clock_stamp_ns(data)
+            if not self._record_clock:
+                return
+        if self._failed:
+            return
+        stamp = self._now_ns if self._sim_time else time.time_ns()
+        try:
+            self.bag.write(topic, stamp, data)
+        except OSError as exc:
+            self._fail(exc)
         self._last_message = time.monotonic()
+
+    def _flush(self) -> None:
+        if not self._failed:
+            try:
+                self.bag.flush()
+            except OSError as exc:
+                self._fail(exc)
+
+    def _fail(self, exc: OSError) -> None:
+        """Writing failed (disk full, file too large, I/O error): say so and stop recording."""
+        self._failed = True
+        self.exit_code = 3
+        self.finished = True
+        self.get_logger().error(
+            f'recording stopped: cannot write {self.bag.path}: {exc}. What was flushed is kept; '
+            f'recover it with: hosm bag reindex {self.bag.path}')
 
     def on_stop(self, executor: Executor) -> None:
         """Take what has arrived (until 0.2 s without a message, at most 2 s), then close."""
         deadline = time.monotonic() + 2.0
         self._last_message = time.monotonic()
-        while time.monotonic() - self._last_message < 0.2 and time.monotonic() < deadline:
+        while not self._failed and time.monotonic() - self._last_message < 0.2 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.02)
-        self.bag.close()
+        try:
+            self.bag.close()
+        except OSError as exc:
+            self.exit_code = 3
+            self.get_logger().error(f'bag {self.bag.path} could not be finalised ({exc}); '
+                                    f'recover it with: hosm bag reindex {self.bag.path}')
+            return
         total = sum(self.bag.counts.values())
         self.get_logger().info(f'bag {self.bag.path} closed: {total} messages on {len(self.bag.counts)} topics')
 

@@ -99,3 +99,43 @@ def test_unknown_message_package_is_a_clear_error(tmp_path):
     with pytest.raises(BagError, match='not installed'):
         writer.add_topic('/x', 'no_such_pkg/msg/Thing')
     writer.close()
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_an_abandoned_bag_is_recovered_up_to_the_last_flush(tmp_path, storage):
+    from hosm_ros.bag.repair import reindex
+    store = typestore_with([STATE])
+    path = tmp_path / 'killed'
+    writer = BagWriter(path, storage, 'zstd')
+    writer.add_topic('/plant/state', STATE, [RELIABLE])
+    for k in range(3000):
+        writer.write('/plant/state', k * 1_000_000, bytes(store.serialize_cdr(state(store, k, k), STATE)))
+        if k == 1999:
+            writer.flush()
+    # the process dies here: no close, no metadata.yaml, the last 1000 messages never flushed
+    if storage == 'mcap':
+        writer._writer.storage.bio.flush()   # what the OS had of the open file
+    with pytest.raises(BagError, match='hosm bag reindex'):
+        info(path)
+    report = reindex(path)
+    steps = [m.step for _, _, m in messages(report.output, ['/plant/state'])]
+    assert steps[:2000] == list(range(2000))
+    assert len(steps) <= 3000 and steps == sorted(steps)
+    assert 'recovered' in report.describe()
+    with pytest.raises(BagError, match='exists already'):
+        reindex(path)
+
+
+def test_splits_by_duration_and_size_make_one_bag(tmp_path):
+    store = typestore_with([STATE])
+    for name, kwargs in (('by_time', {'max_duration_ns': 100_000_000}), ('by_size', {'max_bytes': 20_000})):
+        path = tmp_path / name
+        writer = BagWriter(path, 'mcap', 'none', **kwargs)
+        writer.add_topic('/plant/state', STATE, [RELIABLE])
+        for k in range(500):
+            writer.write('/plant/state', k * 1_000_000, bytes(store.serialize_cdr(state(store, k, k), STATE)))
+        writer.close()
+        bag = info(path)
+        assert len(bag.files) > 3 and all((path / f).is_file() for f in bag.files)
+        assert [m.step for _, _, m in messages(path, ['/plant/state'])] == list(range(500))
+        assert not [p for p in path.iterdir() if p.name.startswith('.')], 'no split left in progress'

@@ -1,0 +1,182 @@
+"""Figures of merit of a control run, per segment (one controller, one set point).
+
+The functions take sampled signals (the control loop's own samples, held between them) and
+need no ROS; :func:`segments` cuts a recorded :class:`~hosm_ros.bag.run_data.Run` into the
+stretches they apply to.
+
+Definitions (``e = y - r``, ``Delta = r - y(t0)`` the size of the step, integrals as sums
+over samples times the sample time, as the signals are held):
+
+- rise time: from the first 10 % to the first 90 % crossing of ``Delta``;
+- settling time: from ``t0`` until ``|e|`` stays within ``band`` (2 %) of ``|Delta|``;
+- overshoot: largest excursion beyond ``r`` in the direction of the step, in % of ``|Delta|``;
+- steady-state error: mean of ``e`` over the last ``tail`` (10 %) of the segment;
+- IAE, ISE, ITAE: ``sum |e| dt``, ``sum e^2 dt``, ``sum (t - t0) |e| dt``;
+- control energy: ``sum u^2 dt``;
+- chattering: total variation of ``u`` per second, and the share of the power of ``u``
+  (mean removed) above ``hf_cutoff`` Hz;
+- sup |s| after convergence: the largest ``|s|`` once settled;
+- saturated samples: steps where the applied input differs from the commanded one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from hosm_ros.bag.run_data import Run
+
+NAN = float('nan')
+
+
+@dataclass(frozen=True)
+class Metrics:
+    controller: str
+    algorithm: str
+    start: float
+    end: float
+    reference: float
+    step_size: float
+    rise_time: float
+    settling_time: float
+    overshoot_percent: float
+    steady_state_error: float
+    iae: float
+    ise: float
+    itae: float
+    control_energy: float
+    chattering_tv_per_s: float
+    chattering_hf_fraction: float
+    sup_s_after_convergence: float
+    saturated_samples: int
+
+    def as_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+def rise_time(t: np.ndarray, y: np.ndarray, y0: float, r: float) -> float:
+    delta = r - y0
+    if delta == 0:
+        return NAN
+    progress = (y - y0) / delta
+    lo, hi = np.nonzero(progress >= 0.1)[0], np.nonzero(progress >= 0.9)[0]
+    if not len(lo) or not len(hi):
+        return NAN
+    return float(t[hi[0]] - t[lo[0]])
+
+
+def settling_time(t: np.ndarray, y: np.ndarray, y0: float, r: float, band: float = 0.02) -> float:
+    """Time from ``t[0]`` after which ``|y - r|`` stays within ``band |r - y0|`` (NaN: never)."""
+    tol = band * abs(r - y0)
+    outside = np.nonzero(np.abs(y - r) > tol)[0]
+    if not len(outside):
+        return 0.0
+    last = outside[-1]
+    if last + 1 >= len(t):
+        return NAN
+    return float(t[last + 1] - t[0])
+
+
+def overshoot_percent(y: np.ndarray, y0: float, r: float) -> float:
+    delta = r - y0
+    if delta == 0:
+        return NAN
+    return float(max(0.0, np.max(np.sign(delta) * (y - r))) / abs(delta) * 100.0)
+
+
+def total_variation_per_second(u: np.ndarray, duration: float) -> float:
+    return float(np.sum(np.abs(np.diff(u))) / duration) if duration > 0 else NAN
+
+
+def high_frequency_fraction(u: np.ndarray, dt: float, cutoff: float) -> float:
+    """Share of the power of ``u - mean(u)`` at frequencies above ``cutoff`` Hz."""
+    x = np.asarray(u, dtype=float) - np.mean(u)
+    power = np.abs(np.fft.rfft(x)) ** 2
+    total = power.sum()
+    if total == 0:
+        return 0.0
+    freqs = np.fft.rfftfreq(len(x), dt)
+    return float(power[freqs > cutoff].sum() / total)
+
+
+def segment_metrics(t: np.ndarray, y: np.ndarray, r: float, u: np.ndarray, s: np.ndarray, dt: float,
+                    y0: float | None = None, applied: np.ndarray | None = None,
+                    controller: str = '', algorithm: str = '', band: float = 0.02,
+                    tail: float = 0.1, hf_cutoff: float = 50.0) -> Metrics:
+    """Metrics of one segment; ``y`` the tracked output, ``y0`` its value before the step."""
+    y0 = float(y[0] if y0 is None else y0)
+    e = y - r
+    tau = t - t[0]
+    duration = len(t) * dt
+    settle = settling_time(t, y, y0, r, band)
+    n_tail = max(1, int(round(tail * len(t))))
+    settled = np.nonzero(tau >= settle)[0] if math.isfinite(settle) else np.array([], dtype=int)
+    saturated = 0
+    if applied is not None:
+        saturated = int(np.sum(np.abs(applied - u) > 1e-12 * np.maximum(1.0, np.abs(u))))
+    return Metrics(
+        controller=controller, algorithm=algorithm, start=float(t[0]), end=float(t[-1]), reference=float(r),
+        step_size=float(r - y0), rise_time=rise_time(t, y, y0, r), settling_time=settle,
+        overshoot_percent=overshoot_percent(y, y0, r), steady_state_error=float(np.mean(e[-n_tail:])),
+        iae=float(np.sum(np.abs(e)) * dt), ise=float(np.sum(e * e) * dt), itae=float(np.sum(tau * np.abs(e)) * dt),
+        control_energy=float(np.sum(u * u) * dt), chattering_tv_per_s=total_variation_per_second(u, duration),
+        chattering_hf_fraction=high_frequency_fraction(u, dt, hf_cutoff),
+        sup_s_after_convergence=float(np.max(np.abs(s[settled]))) if len(settled) else NAN,
+        saturated_samples=saturated)
+
+
+def segments(run: Run, band: float = 0.02, hf_cutoff: float = 50.0) -> list[Metrics]:
+    """Cut a run where the active controller or its reference changes; metrics of each piece
+    (channel 0 of each controller)."""
+    dt = run.dt
+    out: list[Metrics] = []
+    plant = run.plant
+    row_of_step = {int(k): j for j, k in enumerate(plant.step)} if plant is not None else {}
+    for name, c in run.controllers.items():
+        if not len(c.t):
+            continue
+        keys = [(bool(a), float(r)) for a, r in zip(c.active, c.reference[:, 0])]
+        start = 0
+        for i in range(1, len(keys) + 1):
+            if i < len(keys) and keys[i] == keys[start]:
+                continue
+            if keys[start][0]:
+                sl = slice(start, i)
+                y = c.error[sl, 0] + c.reference[sl, 0]
+                y0 = float(c.error[start - 1, 0] + c.reference[start - 1, 0]) if start > 0 else float(y[0])
+                applied = None
+                if plant is not None:
+                    rows = [row_of_step.get(int(k) + 1) for k in c.step[sl]]
+                    if all(j is not None for j in rows) and plant.applied.shape[1]:
+                        applied = plant.applied[rows, 0]
+                out.append(segment_metrics(c.t[sl], y, keys[start][1], c.command[sl, 0], c.s[sl, 0], dt, y0,
+                                           applied, name, c.algorithm, band, hf_cutoff=hf_cutoff))
+            start = i
+    return sorted(out, key=lambda m: (m.start, m.controller))
+
+
+COLUMNS = [('rise_time', 'rise [s]'), ('settling_time', 'settle [s]'), ('overshoot_percent', 'overshoot [%]'),
+           ('steady_state_error', 'ss error'), ('iae', 'IAE'), ('ise', 'ISE'), ('itae', 'ITAE'),
+           ('control_energy', 'u^2 dt'), ('chattering_tv_per_s', 'TV(u)/s'),
+           ('chattering_hf_fraction', 'HF share'), ('sup_s_after_convergence', 'sup|s|'),
+           ('saturated_samples', 'saturated')]
+
+
+def format_table(rows: list[Metrics], title: str = '') -> str:
+    head = f'{"segment":<34}' + ''.join(f'{label:>14}' for _, label in COLUMNS)
+    lines = [title] if title else []
+    lines.append(head)
+    for m in rows:
+        name = f'{m.controller} {m.start:.3f}-{m.end:.3f}s r={m.reference:.4g}'
+        cells = ''.join(f'{fmt(getattr(m, key)):>14}' for key, _ in COLUMNS)
+        lines.append(f'{name:<34}{cells}')
+    return '\n'.join(lines)
+
+
+def fmt(value: object) -> str:
+    if isinstance(value, int):
+        return str(value)
+    v = float(value)  # type: ignore[arg-type]
+    return '-' if math.isnan(v) else f'{v:.4g}'

@@ -1,0 +1,142 @@
+"""A run as arrays: what the plant, the controllers and the commands did, step by step.
+
+Read from a bag with :mod:`hosm_ros.bag.reader` (so from the bag's own definitions), for
+metrics, plots and export. Time is sim time in seconds, from the messages' header stamps.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hosm_ros.bag.reader import info, messages
+from hosm_ros.bag.writer import BagError
+
+PLANT_STATE = 'hosm_msgs/msg/PlantState'
+CONTROL_COMMAND = 'hosm_msgs/msg/ControlCommand'
+CONTROLLER_STATUS = 'hosm_msgs/msg/ControllerStatus'
+SUPERVISOR_STATUS = 'hosm_msgs/msg/SupervisorStatus'
+
+
+def _seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+@dataclass
+class PlantTrace:
+    topic: str
+    plant: str
+    t: np.ndarray
+    step: np.ndarray
+    output_names: tuple[str, ...]
+    output: np.ndarray          # steps x outputs
+    input_names: tuple[str, ...]
+    applied: np.ndarray         # input applied over the period that ended at this step
+    state_names: tuple[str, ...]
+    state: np.ndarray
+
+    def output_named(self, name: str) -> np.ndarray:
+        return self.output[:, self.output_names.index(name)]
+
+
+@dataclass
+class ControllerTrace:
+    topic: str
+    name: str
+    algorithm: str
+    t: np.ndarray
+    step: np.ndarray
+    active: np.ndarray
+    reference: np.ndarray       # steps x channels
+    error: np.ndarray
+    s: np.ndarray
+    command: np.ndarray
+
+
+@dataclass
+class Event:
+    t: float
+    text: str
+
+
+@dataclass
+class Run:
+    path: Path
+    plant: PlantTrace | None
+    controllers: dict[str, ControllerTrace]
+    commands: dict[int, np.ndarray] = field(default_factory=dict)   # step -> commanded input
+    events: list[Event] = field(default_factory=list)
+    custom_data: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def dt(self) -> float:
+        if self.plant is None or len(self.plant.t) < 2:
+            return float('nan')
+        return float(np.median(np.diff(self.plant.t)))
+
+
+def load(path: str | Path, progress: Callable[[int, int], None] | None = None) -> Run:
+    """Read a run; ``progress(done, total)`` is called while messages are read."""
+    bag = info(path)
+    by_type: dict[str, list[str]] = {}
+    for t in bag.topics:
+        by_type.setdefault(t.msgtype, []).append(t.name)
+    wanted = [n for ty in (PLANT_STATE, CONTROL_COMMAND, CONTROLLER_STATUS, SUPERVISOR_STATUS)
+              for n in by_type.get(ty, [])]
+    total = sum(t.count for t in bag.topics if t.name in wanted)
+    plant_rows: list = []
+    status_rows: dict[str, list] = {}
+    commands: dict[int, np.ndarray] = {}
+    events: list[Event] = []
+    last_event = ''
+    state_topics = set(by_type.get(PLANT_STATE, []))
+    status_topics = set(by_type.get(CONTROLLER_STATUS, []))
+    command_topics = set(by_type.get(CONTROL_COMMAND, []))
+    for i, (topic, _, msg) in enumerate(messages(path, wanted)):
+        if progress and i % 2000 == 0:
+            progress(i, total)
+        if topic in state_topics:
+            plant_rows.append((topic, msg))
+        elif topic in status_topics:
+            status_rows.setdefault(topic, []).append(msg)
+        elif topic in command_topics:
+            commands[int(msg.step)] = np.asarray(msg.input, dtype=float)
+        elif msg.last_event and msg.last_event != last_event:
+            last_event = msg.last_event
+            events.append(Event(_seconds(msg.header.stamp), msg.last_event))
+    if progress:
+        progress(total, total)
+    return Run(Path(path), _plant(plant_rows), _controllers(status_rows), commands, events, bag.custom_data)
+
+
+def _plant(rows: list) -> PlantTrace | None:
+    if not rows:
+        return None
+    topics = {topic for topic, _ in rows}
+    if len(topics) > 1:
+        msg = f'several plant state topics ({", ".join(sorted(topics))}); one plant per run'
+        raise BagError(msg)
+    msgs = [m for _, m in rows]
+    first = msgs[0]
+    return PlantTrace(
+        rows[0][0], first.plant, np.array([_seconds(m.header.stamp) for m in msgs]),
+        np.array([m.step for m in msgs], dtype=np.int64), tuple(first.output_names),
+        np.array([m.output for m in msgs], dtype=float), tuple(first.input_names),
+        np.array([m.input for m in msgs], dtype=float), tuple(first.state_names),
+        np.array([m.state for m in msgs], dtype=float))
+
+
+def _controllers(rows: dict[str, list]) -> dict[str, ControllerTrace]:
+    out = {}
+    for topic, msgs in rows.items():
+        first = msgs[0]
+        out[first.controller] = ControllerTrace(
+            topic, first.controller, first.algorithm, np.array([_seconds(m.header.stamp) for m in msgs]),
+            np.array([m.step for m in msgs], dtype=np.int64), np.array([m.active for m in msgs], dtype=bool),
+            np.array([m.reference for m in msgs], dtype=float), np.array([m.error for m in msgs], dtype=float),
+            np.array([m.sliding_variable for m in msgs], dtype=float),
+            np.array([m.command for m in msgs], dtype=float))
+    return out
