@@ -22,6 +22,7 @@ for) on top. This module only reads and checks; ``hosm launch`` starts the proce
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -62,18 +63,23 @@ class Scenario:
     def controllers(self) -> tuple[NodeSpec, ...]:
         return tuple(n for n in self.nodes if n.role == 'controller')
 
-    def node_parameters(self, node: NodeSpec) -> dict[str, Any]:
-        """The run's own parameters for ``node``, on top of its files and overrides."""
-        n_controllers = len(self.controllers)
-        recorded = 1 if self.record.get('enabled', True) else 0
+    def node_parameters(self, node: NodeSpec, recorded: Callable[[str], bool] = lambda topic: False,
+                        recorder_clock: bool = False) -> dict[str, Any]:
+        """The run's own parameters for ``node``, on top of its files and overrides.
+
+        Each node waits until everyone who listens to its topics does, so that no step is
+        lost: ``recorded(topic)`` tells whether the recorder takes a topic, and
+        ``recorder_clock`` whether it listens to /clock (for its timestamps).
+        """
+        n = len(self.controllers)
         if node.role == 'plant':
-            # /clock: the time source of every controller, and the recorder
             return {'mode': self.mode, 'duration': self.duration,
-                    'required_subscribers': n_controllers + recorded,
-                    'required_clock_subscribers': n_controllers + recorded}
-        run = {'use_sim_time': True}
+                    'required_subscribers': n + recorded('/plant/state'),
+                    'required_clock_subscribers': n + recorder_clock}   # controllers' time sources
+        run: dict[str, Any] = {'use_sim_time': True}
         if node.role == 'controller':
-            run['required_subscribers'] = 1 + recorded
+            run['required_subscribers'] = 1 + recorded('/plant/command')
+            run['required_status_subscribers'] = int(recorded(f'/{node.name}/status'))
         return run
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 import yaml
 
 from hosm_ros import scenario as scenario_mod
+from hosm_ros.bag.selection import TopicSelection
 from hosm_ros.cli.run import executables
 
 
@@ -103,9 +104,18 @@ class Run:
             if not rec['topics']:
                 rec.pop('topics')
             rec.update(self.overrides.get('recorder', {}))
+            try:
+                selection = TopicSelection.build(rec.get('topics', []), str(rec.get('topic_regex', '')),
+                                                 str(rec.get('exclude_regex', '')))
+            except ValueError as exc:
+                raise SystemExit(f'recorder: {exc}') from exc
+            recorded, clock = selection.selects, rec.get('timestamps', 'sim') == 'sim' or selection.selects('/clock')
             self._spawn('recorder', self.command(exes['recorder'], 'recorder', [], rec))
+        else:
+            recorded, clock = (lambda topic: False), False
         for node in scn.nodes:
-            params = {**node.parameters, **scn.node_parameters(node), **self.overrides.get(node.name, {})}
+            params = {**node.parameters, **scn.node_parameters(node, recorded, clock),
+                      **self.overrides.get(node.name, {})}
             self._spawn(node.name, self.command(exes[node.executable], node.name, list(node.params_files), params))
 
     def _spawn(self, name: str, cmd: list[str]) -> None:

@@ -28,6 +28,7 @@ class ControllerNodeSettings:
     dt: float = param(1e-3, unit='s', doc='sample time of the law (the plant\'s control period)',
                       min=0.0, min_exclusive=True, read_only=True)
     required_subscribers: int = param(1, doc='command subscribers to wait for before answering', min=0)
+    required_status_subscribers: int = param(0, doc='status subscribers to wait for before answering', min=0)
 
 
 NODE_SCHEMA = Schema.from_dataclass(ControllerNodeSettings)
@@ -70,9 +71,9 @@ class ControllerNode(HosmNode):
             self.get_logger().warning(f'advisory: {advisory}')
 
     def _ready(self) -> bool:
-        n = self.settings.required_subscribers
-        return (self._command_pub.get_subscription_count() >= n
-                and self._status_pub.get_subscription_count() >= n - 1)
+        s = self.settings
+        return (self._command_pub.get_subscription_count() >= s.required_subscribers
+                and self._status_pub.get_subscription_count() >= s.required_status_subscribers)
 
     def _answer_waiting(self) -> None:
         if self._waiting is not None and self._ready():

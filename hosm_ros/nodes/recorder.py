@@ -9,7 +9,6 @@ and finalised when the node stops: on SIGINT/SIGTERM it first drains what has ar
 from __future__ import annotations
 
 import importlib
-import re
 import struct
 import time
 from dataclasses import dataclass
@@ -20,6 +19,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from hosm_ros.bag.selection import TopicSelection
 from hosm_ros.bag.writer import COMPRESSIONS, STORAGES, BagError, BagWriter, QosInfo
 from hosm_ros.nodes.common import CLOCK_TOPIC, HosmNode, run
 from hosm_ros.nodes.params import SchemaParameters
@@ -91,17 +91,13 @@ class RecorderNode(HosmNode):
         self.settings = SCHEMA.build(RecorderSettings, values)
         output = self.settings.output or datetime.now().strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
         custom = dict(item.split('=', 1) for item in self.settings.custom_data if '=' in item)
-        try:
-            self._include = re.compile(self.settings.topic_regex) if self.settings.topic_regex else None
-            self._exclude = re.compile(self.settings.exclude_regex) if self.settings.exclude_regex else None
-        except re.error as exc:
-            raise ValueError(f'bad topic regular expression: {exc}') from exc
+        self._selection = TopicSelection.build((self.resolve_topic_name(t) for t in self.settings.topics),
+                                               self.settings.topic_regex, self.settings.exclude_regex)
         try:
             self.bag = BagWriter(output, self.settings.storage, self.settings.compression, custom,
                                  self.settings.max_bag_size, round(self.settings.max_bag_duration * 1e9))
         except BagError as exc:
             raise ValueError(str(exc)) from exc
-        self._wanted = {self.resolve_topic_name(t) for t in self.settings.topics}
         self._failed = False
         # Sim time from the /clock messages taken here: no time source of its own.
         self._sim_time = self.settings.timestamps == 'sim'
@@ -118,11 +114,7 @@ class RecorderNode(HosmNode):
 
     def _selected(self, topic: str) -> bool:
         """Whether the user asked for ``topic`` (list, include and exclude patterns)."""
-        if self._wanted and topic not in self._wanted:
-            return False
-        if self._include and not self._include.search(topic):
-            return False
-        return not (self._exclude and self._exclude.search(topic))
+        return self._selection.selects(topic)
 
     def _subscribed(self, topic: str) -> bool:
         """Selected, or /clock, which gives sim-time timestamps even when not recorded."""

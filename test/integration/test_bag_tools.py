@@ -139,3 +139,19 @@ def test_a_recorder_that_cannot_write_stops_alone(spawn, probe, tmp_path):
     n = len(states)
     probe.spin_until(lambda: len(states) > n + 200, 30, 'the loop to go on without the recorder')
     assert plant.popen.poll() is None and controller.popen.poll() is None
+
+
+def test_recorder_topic_selection_and_splits(tmp_path, ros_env):
+    bag = tmp_path / 'selected'
+    result = hosm('launch', 'motor_position', '--duration', '0.6', '--bag', str(bag), '--no-summary', '--timeout', '60',
+                  '--set', 'recorder:topic_regex=^/plant/', '--set', 'recorder:max_bag_duration=0.2',
+                  '--set', 'recorder:storage=sqlite3', '--set', 'recorder:compression=zstd', env=ros_env, timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    from hosm_ros.bag.reader import info as bag_info
+    bag_meta = bag_info(bag)
+    assert {t.name for t in bag_meta.topics} == {'/plant/state', '/plant/command'}
+    assert bag_meta.storage == 'sqlite3' and len(bag_meta.files) >= 3
+    stamps = [(t, m.step) for _, t, m in messages(bag, ['/plant/state'])]
+    assert [k for _, k in stamps] == list(range(601))
+    # /clock is not recorded, but still gives the bag its sim-time stamps
+    assert stamps[-1][0] == 600_000_000

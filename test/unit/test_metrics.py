@@ -63,3 +63,21 @@ def test_saturation_and_not_settled():
     assert m.saturated_samples == int(np.sum(np.abs(u) > 10))
     assert math.isnan(m.settling_time) and math.isnan(m.sup_s_after_convergence)
     assert 'segment' in metrics.format_table([m])
+
+
+def test_progress_bar_draws_only_on_a_terminal():
+    import io
+
+    from hosm_ros.cli.progress import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty, pipe = Terminal(), io.StringIO()
+    for stream in (tty, pipe):
+        bar = Progress('reading', stream)
+        bar(0, 10)
+        bar(10, 10)
+    assert '100.0%' in tty.getvalue() and tty.getvalue().endswith('\n')
+    assert pipe.getvalue() == ''

@@ -15,9 +15,15 @@ def test_the_default_scenario_loads():
     assert scn.mode == 'lockstep' and scn.duration > 0
     assert scn.plant.executable == 'motor_plant'
     assert [c.name for c in scn.controllers] == ['controller']
-    run = scn.node_parameters(scn.plant)
+    everything = lambda topic: True  # noqa: E731
+    run = scn.node_parameters(scn.plant, everything, True)
     assert run['required_subscribers'] == 2          # the controller and the recorder
-    assert scn.node_parameters(scn.controllers[0]) == {'use_sim_time': True, 'required_subscribers': 2}
+    assert run['required_clock_subscribers'] == 2    # the controller's time source and the recorder
+    assert scn.node_parameters(scn.controllers[0], everything, True) == {
+        'use_sim_time': True, 'required_subscribers': 2, 'required_status_subscribers': 1}
+    only_plant = lambda topic: topic.startswith('/plant/')  # noqa: E731
+    assert scn.node_parameters(scn.controllers[0], only_plant, True)['required_status_subscribers'] == 0
+    assert scn.node_parameters(scn.plant)['required_subscribers'] == 1   # no recorder
 
 
 def test_every_parameter_file_is_a_ros2_parameter_file():
