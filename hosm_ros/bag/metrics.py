@@ -135,25 +135,17 @@ def segments(run: Run, band: float = 0.02, hf_cutoff: float = 50.0) -> list[Metr
     plant = run.plant
     row_of_step = {int(k): j for j, k in enumerate(plant.step)} if plant is not None else {}
     for name, c in run.controllers.items():
-        if not len(c.t):
-            continue
-        keys = [(bool(a), float(r)) for a, r in zip(c.active, c.reference[:, 0])]
-        start = 0
-        for i in range(1, len(keys) + 1):
-            if i < len(keys) and keys[i] == keys[start]:
-                continue
-            if keys[start][0]:
-                sl = slice(start, i)
-                y = c.error[sl, 0] + c.reference[sl, 0]
-                y0 = float(c.error[start - 1, 0] + c.reference[start - 1, 0]) if start > 0 else float(y[0])
-                applied = None
-                if plant is not None:
-                    rows = [row_of_step.get(int(k) + 1) for k in c.step[sl]]
-                    if all(j is not None for j in rows) and plant.applied.shape[1]:
-                        applied = plant.applied[rows, 0]
-                out.append(segment_metrics(c.t[sl], y, keys[start][1], c.command[sl, 0], c.s[sl, 0], dt, y0,
-                                           applied, name, c.algorithm, band, hf_cutoff=hf_cutoff))
-            start = i
+        for sl in c.active_segments():
+            start = sl.start
+            y = c.error[sl, 0] + c.reference[sl, 0]
+            y0 = float(c.error[start - 1, 0] + c.reference[start - 1, 0]) if start > 0 else float(y[0])
+            applied = None
+            if plant is not None:
+                rows = [row_of_step.get(int(k) + 1) for k in c.step[sl]]
+                if all(j is not None for j in rows) and plant.applied.shape[1]:
+                    applied = plant.applied[rows, 0]
+            out.append(segment_metrics(c.t[sl], y, float(c.reference[start, 0]), c.command[sl, 0], c.s[sl, 0],
+                                       dt, y0, applied, name, c.algorithm, band, hf_cutoff=hf_cutoff))
     return sorted(out, key=lambda m: (m.start, m.controller))
 
 

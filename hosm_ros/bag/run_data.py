@@ -37,6 +37,7 @@ class PlantTrace:
     applied: np.ndarray         # input applied over the period that ended at this step
     state_names: tuple[str, ...]
     state: np.ndarray
+    counters: np.ndarray        # steps x (commands missed, late, rejected)
 
     def output_named(self, name: str) -> np.ndarray:
         return self.output[:, self.output_names.index(name)]
@@ -54,6 +55,18 @@ class ControllerTrace:
     error: np.ndarray
     s: np.ndarray
     command: np.ndarray
+
+
+    def active_segments(self) -> list[slice]:
+        """Maximal runs of samples with this controller active and a constant reference."""
+        keys = list(zip(self.active.tolist(), self.reference[:, 0].tolist())) if len(self.reference) else []
+        out, start = [], 0
+        for i in range(1, len(keys) + 1):
+            if i == len(keys) or keys[i] != keys[start]:
+                if keys[start][0]:
+                    out.append(slice(start, i))
+                start = i
+        return out
 
 
 @dataclass
@@ -126,7 +139,8 @@ def _plant(rows: list) -> PlantTrace | None:
         np.array([m.step for m in msgs], dtype=np.int64), tuple(first.output_names),
         np.array([m.output for m in msgs], dtype=float), tuple(first.input_names),
         np.array([m.input for m in msgs], dtype=float), tuple(first.state_names),
-        np.array([m.state for m in msgs], dtype=float))
+        np.array([m.state for m in msgs], dtype=float),
+        np.array([(m.commands_missed, m.commands_late, m.commands_rejected) for m in msgs], dtype=np.int64))
 
 
 def _controllers(rows: dict[str, list]) -> dict[str, ControllerTrace]:

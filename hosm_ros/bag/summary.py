@@ -5,16 +5,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hosm_ros.bag.reader import info, messages
+import numpy as np
 
-PLANT_STATE = 'hosm_msgs/msg/PlantState'
-CONTROLLER_STATUS = 'hosm_msgs/msg/ControllerStatus'
-CONTROL_COMMAND = 'hosm_msgs/msg/ControlCommand'
+from hosm_ros.bag.run_data import load
 
 
 @dataclass(frozen=True)
 class Segment:
-    """A stretch of constant reference on one channel."""
+    """A stretch of constant reference under one controller."""
 
     start: float
     end: float
@@ -37,36 +35,18 @@ class RunSummary:
 
 
 def summarize(path: str | Path) -> RunSummary:
-    bag = info(path)
-    by_type = {t.msgtype: [] for t in bag.topics}
-    for t in bag.topics:
-        by_type[t.msgtype].append(t.name)
-    summary = RunSummary(Path(path))
-    wanted = [*by_type.get(PLANT_STATE, []), *by_type.get(CONTROLLER_STATUS, []), *by_type.get(CONTROL_COMMAND, [])]
-    open_segments: dict[str, list[float]] = {}
-    for topic, _, msg in messages(path, wanted):
-        if topic in by_type.get(PLANT_STATE, []):
-            summary.plant = msg.plant
-            summary.steps = max(summary.steps, int(msg.step))
-            summary.sim_time = max(summary.sim_time, msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
-            summary.missed, summary.late, summary.rejected = (
-                int(msg.commands_missed), int(msg.commands_late), int(msg.commands_rejected))
-        elif topic in by_type.get(CONTROL_COMMAND, []):
-            summary.commands += 1
-            if len(msg.input):
-                summary.peak_u = max(summary.peak_u, float(max(abs(v) for v in msg.input)))
-        elif len(msg.reference) and len(msg.error):
-            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            ref, err = float(msg.reference[0]), float(msg.error[0])
-            current = open_segments.get(msg.controller)
-            if current is None or current[2] != ref:
-                if current is not None:
-                    summary.segments.setdefault(msg.controller, []).append(Segment(*current))
-                current = [t, t, ref, err]
-                open_segments[msg.controller] = current
-            current[1], current[3] = t, err
-    for controller, current in open_segments.items():
-        summary.segments.setdefault(controller, []).append(Segment(*current))
+    run = load(path)
+    summary = RunSummary(Path(path), commands=len(run.commands))
+    if run.commands:
+        summary.peak_u = float(max(np.max(np.abs(u)) for u in run.commands.values() if len(u)))
+    if run.plant is not None and len(run.plant.t):
+        p = run.plant
+        summary.plant, summary.steps, summary.sim_time = p.plant, int(p.step[-1]), float(p.t[-1])
+        summary.missed, summary.late, summary.rejected = (int(v) for v in p.counters[-1])
+    for name, c in run.controllers.items():
+        summary.segments[name] = [
+            Segment(float(c.t[sl.start]), float(c.t[sl.stop - 1]), float(c.reference[sl.start, 0]),
+                    float(c.error[sl.stop - 1, 0])) for sl in c.active_segments()]
     return summary
 
 

@@ -77,7 +77,10 @@ class PlantNode(HosmNode):
             msg = f'parameter names of model {self.settings.model} clash with the node\'s'
             raise SchemaError(msg)
         self._model_params = SchemaParameters(self, model_schema, self._model_changed)
-        self._sim_params = SchemaParameters(self, SIM_SCHEMA, self._sim_changed)
+        outputs = model_type.output_names
+        self._sim_params = SchemaParameters(self, SIM_SCHEMA, self._sim_changed, extra_check=lambda values: [
+            f'noise_std needs one entry per output ({", ".join(outputs)}) or none'
+            for std in [values['noise_std']] if std and len(std) != len(outputs)])
         self._disturbances = SchemaParameters(self, disturbance_schema, self._disturbance_changed)
         model = model_type(model_schema.build(params_type, self._model_params.values))
         sim_settings = SIM_SCHEMA.build(SimulationSettings, self._sim_params.values)

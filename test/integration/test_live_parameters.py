@@ -84,5 +84,9 @@ def test_plant_refuses_bad_parameters_too(running_loop, ros_env):
     assert result.returncode == 1
     ok = hosm('param', 'set', '/motor_plant', 'load_torque', '30', env=ros_env)
     assert ok.returncode == 0, ok.stderr
+    noise = hosm('param', 'set', '/motor_plant', 'noise_std', '[0.01]', env=ros_env)
+    assert noise.returncode == 1 and 'one entry per output' in noise.stderr
+    noise = hosm('param', 'set', '/motor_plant', 'noise_std', '[0.001, 0.001, 0, 0]', env=ros_env)
+    assert noise.returncode == 0, noise.stderr
     listed = hosm('param', 'list', '/motor_plant', env=ros_env).stdout.split()
     assert {'a12', 'voltage_limit', 'load_torque', 'substeps', 'mode', 'duration'} <= set(listed)
