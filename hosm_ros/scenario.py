@@ -44,6 +44,17 @@ class NodeSpec:
     params_files: tuple[Path, ...] = ()
     parameters: dict[str, Any] = field(default_factory=dict)
 
+    def file_parameters(self) -> dict[str, Any]:
+        """What the parameter files give this node, in order: ``/**``, then its own name."""
+        out: dict[str, Any] = {}
+        for path in self.params_files:
+            data = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
+            for key in ('/**', self.executable, self.name, f'/{self.name}'):
+                section = data.get(key) if isinstance(data, dict) else None
+                if isinstance(section, dict) and isinstance(section.get('ros__parameters'), dict):
+                    out.update(section['ros__parameters'])
+        return out
+
 
 @dataclass(frozen=True)
 class Scenario:

@@ -77,13 +77,15 @@ class Run:
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self.workdir = Path(tempfile.mkdtemp(prefix='hosm_launch_'))
 
-    def command(self, exe: Path, name: str, files: list[Path], params: dict[str, object]) -> list[str]:
+    def command(self, exe: Path, name: str, params: dict[str, object]) -> list[str]:
+        """The node's command line with one parameter file holding everything it is given.
+
+        One file, not a chain of --params-file: rcl silently keeps the first value when two
+        files give a parameter different types, which would hide a bad --set.
+        """
         run_file = self.workdir / f'{name}.yaml'
         run_file.write_text(yaml.safe_dump({name: {'ros__parameters': params}}), encoding='utf-8')
-        args = [str(exe), '--ros-args', '-r', f'__node:={name}']
-        for f in [*files, run_file]:
-            args += ['--params-file', str(f)]
-        return args
+        return [str(exe), '--ros-args', '-r', f'__node:={name}', '--params-file', str(run_file)]
 
     def start(self) -> None:
         exes = executables()
@@ -110,13 +112,13 @@ class Run:
             except ValueError as exc:
                 raise SystemExit(f'recorder: {exc}') from exc
             recorded, clock = selection.selects, rec.get('timestamps', 'sim') == 'sim' or selection.selects('/clock')
-            self._spawn('recorder', self.command(exes['recorder'], 'recorder', [], rec))
+            self._spawn('recorder', self.command(exes['recorder'], 'recorder', rec))
         else:
             recorded, clock = (lambda topic: False), False
         for node in scn.nodes:
-            params = {**node.parameters, **scn.node_parameters(node, recorded, clock),
+            params = {**node.file_parameters(), **node.parameters, **scn.node_parameters(node, recorded, clock),
                       **self.overrides.get(node.name, {})}
-            self._spawn(node.name, self.command(exes[node.executable], node.name, list(node.params_files), params))
+            self._spawn(node.name, self.command(exes[node.executable], node.name, params))
 
     def _spawn(self, name: str, cmd: list[str]) -> None:
         # Own session: a terminal's Ctrl-C reaches only the launcher, which stops the

@@ -14,6 +14,7 @@ import sys
 from collections.abc import Callable, Sequence
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -70,7 +71,7 @@ def run(factory: Callable[[], HosmNode], args: Sequence[str] | None = None) -> i
     code = 0
     try:
         node = factory()
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, ParameterException) as exc:
         # A configuration error (bad parameter, unusable bag path): say what, no traceback.
         print(f'[{os.path.basename(sys.argv[0])}] error: {exc}', file=sys.stderr)
         code = 2

@@ -57,6 +57,26 @@ def _python(value: Any, kind: str) -> Any:
     return value
 
 
+def _promote_integer_overrides(node: Node, schema: Schema) -> None:
+    """``-p k:=1`` or ``k: 1`` in a parameter file means 1.0 for a double parameter.
+
+    rclpy would refuse the integer (wrong type); the promotion loses nothing. Overrides are
+    read from the node's own table (``Node._parameter_overrides``), the only place rclpy
+    keeps them before declaration.
+    """
+    overrides = getattr(node, '_parameter_overrides', None)
+    if not isinstance(overrides, dict):
+        return
+    for spec in schema:
+        given = overrides.get(spec.name)
+        if given is None:
+            continue
+        if spec.kind == 'double' and given.type_ == Parameter.Type.INTEGER:
+            overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE, float(given.value))
+        elif spec.kind == 'double_array' and given.type_ == Parameter.Type.INTEGER_ARRAY:
+            overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in given.value])
+
+
 class SchemaParameters:
     """A schema declared on a node: current values, validation and change notification.
 
@@ -74,6 +94,7 @@ class SchemaParameters:
         self._extra_check = extra_check
         self.values: dict[str, Any] = {}
         defaults = {**schema.defaults(), **(defaults or {})}
+        _promote_integer_overrides(node, schema)
         for spec in schema:
             default = defaults[spec.name]
             if isinstance(default, tuple):

@@ -134,3 +134,17 @@ def test_hosm_bag_info_reports_topics_and_counts(two_runs, ros_env):
     assert f'Topic: /plant/state' in result.stdout and f'Count: {STEPS + 1}' in result.stdout
     assert 'scenario:          motor_position' in result.stdout
     assert executable('hosm')
+
+
+def test_launch_refuses_a_bad_override_and_promotes_integers(ros_env, tmp_path):
+    bad = hosm('launch', 'motor_position', '--duration', '0.1', '--no-record', '--timeout', '60',
+               '--set', 'controller:k=abc', env=ros_env, timeout=90)
+    assert bad.returncode == 1
+    assert "[controller] error: Trying to set parameter 'k' to 'abc'" in bad.stderr
+    assert 'Traceback' not in bad.stdout + bad.stderr
+    refused = hosm('launch', 'motor_position', '--duration', '0.1', '--no-record', '--timeout', '60',
+                   '--set', 'controller:lam=0.1', env=ros_env, timeout=90)
+    assert refused.returncode == 1 and 'lam > u0' in refused.stderr
+    ok = hosm('launch', 'motor_position', '--duration', '0.1', '--bag', str(tmp_path / 'b'), '--timeout', '60',
+              '--set', 'controller:k=1', '--set', 'controller:surface_gains=[4, 1]', env=ros_env, timeout=90)
+    assert ok.returncode == 0, ok.stderr[-2000:]

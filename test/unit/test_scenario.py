@@ -26,6 +26,13 @@ def test_the_default_scenario_loads():
     assert scn.node_parameters(scn.plant)['required_subscribers'] == 1   # no recorder
 
 
+def test_parameter_files_are_merged_for_the_node():
+    scn = scenario.load(scenario.find('motor_position', PARAMS), PARAMS)
+    gains = scn.controllers[0].file_parameters()
+    assert gains['u0'] == 0.21 and gains['lam'] == 0.294 and gains['algorithm'] == 'khan'
+    assert scn.plant.file_parameters()['mode'] == 'lockstep'
+
+
 def test_every_parameter_file_is_a_ros2_parameter_file():
     import yaml
     for path in PARAMS.glob('*.yaml'):
