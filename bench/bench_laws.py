@@ -31,7 +31,7 @@ def main() -> int:
             ('Controller.step (reference, surface, law)', per_step(lambda: ctrl.step(0.5, y, model.output_names)))]
     for substeps in (1, 2, 10):
         sim = Simulation(model, SimulationSettings(substeps=substeps))
-        rows.append((f'motor Simulation.step, RK4 x {substeps}', per_step(lambda: sim.step([0.1]), N // 4)))
+        rows.append((f'motor Simulation.step, RK4 x {substeps}', per_step(lambda sim=sim: sim.step([0.1]), N // 4)))
     print(f'{"per step":<45}{"us":>9}{"ratio":>8}')
     for name, us in rows:
         print(f'{name:<45}{us:>9.2f}{us / base:>8.1f}')

@@ -90,16 +90,6 @@ class ParamSpec:
             return f'{self.name} must be <= {self.max:g}, not {value:g}'
         return None
 
-    def describe(self) -> str:
-        """One line for docs and ``hosm param describe``."""
-        bounds = ''
-        if self.min is not None or self.max is not None:
-            lo = '-inf' if self.min is None else f'{self.min:g}'
-            hi = 'inf' if self.max is None else f'{self.max:g}'
-            bounds = f' in {"(" if self.min_exclusive else "["}{lo}, {hi}]'
-        unit = f' [{self.unit}]' if self.unit else ''
-        return f'{self.name} ({self.kind}{unit}{bounds}): {self.doc}'
-
 
 class Constraint(NamedTuple):
     """A condition on several parameters, e.g. ``lam > u0``.
@@ -221,9 +211,4 @@ class Schema:
 
 def _mentions(text: str, name: str) -> bool:
     return re.search(rf'(?<![A-Za-z0-9_]){re.escape(name)}(?![A-Za-z0-9_])', text) is not None
-
-
-def values_of(params: Any) -> dict[str, Any]:
-    """The parameter values of a params dataclass instance, by name."""
-    return {f.name: getattr(params, f.name) for f in dataclasses.fields(params) if 'hosm' in f.metadata}
 

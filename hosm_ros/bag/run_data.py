@@ -39,9 +39,6 @@ class PlantTrace:
     state: np.ndarray
     counters: np.ndarray        # steps x (commands missed, late, rejected)
 
-    def output_named(self, name: str) -> np.ndarray:
-        return self.output[:, self.output_names.index(name)]
-
 
 @dataclass
 class ControllerTrace:

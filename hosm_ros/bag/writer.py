@@ -180,9 +180,6 @@ class BagWriter:
         info.digest = conn.digest
         self._connections[topic] = conn
 
-    def has_topic(self, topic: str) -> bool:
-        return topic in self.topics
-
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
         split = self.splits[-1]
         if self.max_duration_ns and split.count and timestamp_ns - split.start >= self.max_duration_ns:

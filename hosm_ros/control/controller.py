@@ -13,11 +13,10 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol
 
-import numpy as np
 
 from hosm_ros.control.khan import KhanLaw
 from hosm_ros.control.sliding import LinearSurface
-from plant_sim.schema import Constraint, Schema, SchemaError, param, values_of
+from plant_sim.schema import Constraint, Schema, SchemaError, param
 
 
 class Law(Protocol):
@@ -170,6 +169,3 @@ class Controller:
 
     def internal(self) -> dict[str, float]:
         return dict(zip(self.law.internal_names, self.law.internal()))
-
-    def gains(self) -> dict[str, Any]:
-        return values_of(self.law.gains)

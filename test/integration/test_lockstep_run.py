@@ -120,7 +120,7 @@ def test_an_independent_mcap_reader_decodes_from_the_embedded_schemas(two_runs):
         assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
         assert reader.get_header().profile == 'ros2'
         outputs = {}
-        for schema, channel, message, decoded in reader.iter_decoded_messages(topics=['/plant/state']):
+        for _schema, _channel, _message, decoded in reader.iter_decoded_messages(topics=['/plant/state']):
             outputs[decoded.step] = list(decoded.output)
     assert len(outputs) == STEPS + 1
     assert len(outputs[STEPS]) == 4
@@ -131,7 +131,7 @@ def test_hosm_bag_info_reports_topics_and_counts(two_runs, ros_env):
     result = hosm('bag', 'info', str(bag), env=ros_env)
     assert result.returncode == 0, result.stderr
     assert 'Storage id:        mcap' in result.stdout
-    assert f'Topic: /plant/state' in result.stdout and f'Count: {STEPS + 1}' in result.stdout
+    assert 'Topic: /plant/state' in result.stdout and f'Count: {STEPS + 1}' in result.stdout
     assert 'scenario:          motor_position' in result.stdout
     assert executable('hosm')
 

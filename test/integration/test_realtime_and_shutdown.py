@@ -92,7 +92,7 @@ def test_recorder_refuses_a_bad_output_at_once(spawn, tmp_path, output, reason):
     rec = spawn([executable('recorder'), '--ros-args', '-p', f'output:={output}'], 'recorder')
     code = rec.wait(15)
     assert code == 2
-    assert f'[recorder] error: ' in rec.stderr and reason in rec.stderr
+    assert '[recorder] error: ' in rec.stderr and reason in rec.stderr
     assert 'Traceback' not in rec.stderr
 
 

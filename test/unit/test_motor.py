@@ -41,7 +41,8 @@ def test_rk4_with_held_input_matches_solve_ivp():
     x_ref = np.zeros(3)
     for k in range(steps):
         sim.step([inputs[k]], [loads[k]])
-        sol = solve_ivp(lambda t, x: model.f(t, x, np.array([inputs[k]]), np.array([loads[k]])),
+        u, d = np.array([inputs[k]]), np.array([loads[k]])
+        sol = solve_ivp(lambda t, x, u=u, d=d: model.f(t, x, u, d),
                         (k * dt, (k + 1) * dt), x_ref, method='DOP853', rtol=1e-12, atol=1e-12)
         x_ref = sol.y[:, -1]
     # RK4 at h = 0.25 ms (h * |lambda_max| = 0.03); explicit Euler would miss by ~1e-3
