@@ -4,6 +4,7 @@ std_msgs/Header header
 uint64 step
 string controller             # node name
 string algorithm              # e.g. "khan"
+string run_id                 # the run of the state it answers (PlantState.run_id)
 bool active                   # true when this controller's command drives the plant
 string[] channels             # per channel: the output it tracks
 float64[] reference           # reference per channel

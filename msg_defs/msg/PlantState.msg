@@ -6,6 +6,8 @@ std_msgs/Header header        # stamp: simulation time of this state
 uint64 step                   # index k of this state; the command for step k drives k -> k+1
 string plant                  # model name, e.g. "motor"
 string mode                   # "lockstep" or "realtime"
+string run_id                 # the run this plant belongs to: its controllers and supervisor answer
+                              # only states of their run, and it takes only commands of its run
 bool final                    # last state of the run: no command is expected for it
 
 string[] state_names
