@@ -22,7 +22,7 @@ def state(store, k: int, theta: float):
     t = store.types['builtin_interfaces/msg/Time'](sec=k // 1000, nanosec=(k % 1000) * 1_000_000)
     header = store.types['std_msgs/msg/Header'](stamp=t, frame_id='')
     return store.types[STATE](
-        header=header, step=k, plant='motor', mode='lockstep', final=False,
+        header=header, step=k, plant='motor', mode='lockstep', run_id='unit', final=False,
         state_names=['theta'], state=np.array([theta]), output_names=['theta'], output=np.array([theta]),
         input_names=['voltage'], input=np.array([0.0]), disturbance_names=[], disturbance=np.array([]),
         commands_missed=0, commands_late=0, commands_rejected=0)
@@ -32,7 +32,7 @@ def status(store, k: int, ref: float, err: float):
     t = store.types['builtin_interfaces/msg/Time'](sec=k // 1000, nanosec=(k % 1000) * 1_000_000)
     header = store.types['std_msgs/msg/Header'](stamp=t, frame_id='')
     return store.types[STATUS](
-        header=header, step=k, controller='controller', algorithm='khan', active=True,
+        header=header, step=k, controller='controller', algorithm='khan', run_id='unit', active=True,
         channels=["theta"], reference=np.array([ref]), error=np.array([err]), sliding_variable=np.array([0.0]),
         command=np.array([0.1 * (-1) ** k]), internal_names=['u2'], internal=np.array([0.0]), advisories=[])
 
