@@ -11,21 +11,47 @@ calls to the functions in :data:`FUNCTIONS`. Anything else (attributes, subscrip
 lambdas, comprehensions, keyword arguments, unknown names) is refused with the position and
 the reason. Evaluation never raises: a domain error (``sqrt(-1)``, ``1/0``, overflow) gives
 NaN, which the controller treats as a fault rather than a command.
+
+Bounded by construction, so that no formula can hang the controller that evaluates it:
+
+- evaluation is float-only: literals, variables and every result (``floor``, ``ceil``,
+  ``sign``, comparisons) are floats and ``**`` is :func:`math.pow`, so there is no exact
+  big-integer arithmetic (``floor(9)**floor(9)**floor(9)`` overflows to an error at once
+  instead of computing a number with 300 million digits);
+- the tree is limited: at most :data:`MAX_NODES` nodes, :data:`MAX_DEPTH` levels,
+  :data:`MAX_POWER_NESTING` ``**`` inside one another and literals up to
+  :data:`MAX_LITERAL` in magnitude, so one evaluation costs at most a few hundred float
+  operations (about 0.1 ms, see ``test_expressions``);
+- a new expression is evaluated once per :data:`SAMPLE_VALUES` entry (every variable at
+  that value) when it is parsed: one that takes longer than :data:`EVALUATION_BUDGET` at
+  every sample, or a constant one with a non-finite value, is refused with the reason.
 """
 
 from __future__ import annotations
 
 import ast
 import math
+import difflib
 import operator
-from collections.abc import Callable, Sequence
+import time
+from collections.abc import Callable, Iterable, Sequence
 
 MAX_LENGTH = 1000
 MAX_DEPTH = 40
+#: Terms (syntax-tree expression nodes) an expression may have: ``abs(5*cos(y) - 3) + 2`` has 11.
+MAX_NODES = 200
+#: ``**`` inside the operands of ``**``: ``x**2**0.5`` (2) is accepted, ``x**2**2**2`` is not.
+MAX_POWER_NESTING = 2
+#: Largest magnitude of a number written in an expression.
+MAX_LITERAL = 1e12
+#: The values every variable takes in the parse-time evaluations.
+SAMPLE_VALUES = (1.0, 0.5, -1.0, 2.0)
+#: Longest one evaluation may take (s); the worst accepted tree takes about a tenth of it.
+EVALUATION_BUDGET = 1e-3
 
 
 def _sign(x: float) -> float:
-    return (x > 0) - (x < 0)
+    return float((x > 0) - (x < 0))
 
 
 def _sat(x: float, limit: float = 1.0) -> float:
@@ -38,7 +64,19 @@ def _clip(x: float, lo: float, hi: float) -> float:
 
 def _spow(x: float, p: float) -> float:
     """``|x|^p sign(x)``, the signed power of homogeneous sliding-mode laws."""
-    return math.copysign(abs(x) ** p, x) if x else 0.0
+    return math.copysign(math.pow(abs(x), p), x) if x else 0.0
+
+
+def _floor(x: float) -> float:
+    return float(math.floor(x))
+
+
+def _ceil(x: float) -> float:
+    return float(math.ceil(x))
+
+
+def _not(x: float) -> float:
+    return float(not x)
 
 
 #: Functions an expression may call, with how many arguments each takes (min, max).
@@ -50,14 +88,14 @@ FUNCTIONS: dict[str, tuple[Callable[..., float], int, int]] = {
     'log10': (math.log10, 1, 1), 'sqrt': (math.sqrt, 1, 1), 'abs': (abs, 1, 1),
     'sign': (_sign, 1, 1), 'sat': (_sat, 1, 2), 'clip': (_clip, 3, 3), 'spow': (_spow, 2, 2),
     'min': (min, 2, 8), 'max': (max, 2, 8), 'hypot': (math.hypot, 2, 2),
-    'floor': (math.floor, 1, 1), 'ceil': (math.ceil, 1, 1),
+    'floor': (_floor, 1, 1), 'ceil': (_ceil, 1, 1),
 }
 CONSTANTS = {'pi': math.pi, 'e': math.e}
 
 _BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
            ast.Div: operator.truediv, ast.FloorDiv: operator.floordiv, ast.Mod: operator.mod,
-           ast.Pow: operator.pow}
-_UNARY = {ast.UAdd: operator.pos, ast.USub: operator.neg, ast.Not: operator.not_}
+           ast.Pow: math.pow}
+_UNARY = {ast.UAdd: operator.pos, ast.USub: operator.neg, ast.Not: _not}
 _COMPARE = {ast.Lt: operator.lt, ast.LtE: operator.le, ast.Gt: operator.gt, ast.GtE: operator.ge,
             ast.Eq: operator.eq, ast.NotEq: operator.ne}
 
@@ -87,26 +125,70 @@ class Expression:
         self.variables = tuple(variables)
         self._index = {name: i for i, name in enumerate(self.variables)}
         self.used: set[str] = set()
-        try:
-            tree = ast.parse(text.strip(), mode='eval')
-        except SyntaxError as exc:
-            msg = f'{text!r}: syntax error at column {exc.offset}: {exc.msg}'
-            raise ExpressionError(msg) from None
+        tree = self._parse(text)
+        self._limit(tree.body)
         self._root = self._compile(tree.body, 0)
         self.constant = not self.used
+        self._try_samples()
 
     def __call__(self, values: Env) -> float:
         try:
-            return float(self._root(values))
+            return float(self._root([float(v) for v in values]))
         except (ArithmeticError, ValueError, TypeError):
             return math.nan
+
+    def _parse(self, text: str) -> ast.Expression:
+        try:
+            return ast.parse(text.strip(), mode='eval')
+        except SyntaxError as exc:
+            where = f' at column {exc.offset}' if exc.offset else ''
+            msg = f'{_short(text, 80)}: syntax error{where}: {exc.msg}'
+            raise ExpressionError(msg) from None
+        except (ValueError, MemoryError, RecursionError) as exc:   # NUL bytes, parser stack limits
+            msg = f'{_short(text, 80)}: not an expression ({exc})'
+            raise ExpressionError(msg) from None
+
+    def _limit(self, root: ast.AST) -> None:
+        """Refuse trees too large, powers nested too deep and literals too large to be sensible."""
+        nodes = [(root, 0)]
+        count = 0
+        while nodes:
+            node, powers = nodes.pop()
+            count += isinstance(node, ast.expr)
+            if count > MAX_NODES:
+                raise self._fail(root, f'more than {MAX_NODES} terms')
+            if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
+                powers += 1
+                if powers > MAX_POWER_NESTING:
+                    raise self._fail(node, f'** nested more than {MAX_POWER_NESTING} deep')
+            if (isinstance(node, ast.Constant) and isinstance(node.value, (int, float))
+                    and not isinstance(node.value, bool) and not abs(node.value) <= MAX_LITERAL):
+                raise self._fail(node, f'the number {_short(node.value)} is beyond +-{MAX_LITERAL:g}')
+            nodes.extend((child, powers) for child in ast.iter_child_nodes(node))
+
+    def _try_samples(self) -> None:
+        """Evaluate at every :data:`SAMPLE_VALUES` point; refuse a formula that is too slow
+        at all of them (the fastest decides: a loaded machine only slows some) or constant
+        and non-finite."""
+        fastest = math.inf
+        for sample in SAMPLE_VALUES:
+            env = [sample] * len(self.variables)
+            start = time.perf_counter()
+            value = self(env)
+            fastest = min(fastest, time.perf_counter() - start)
+            if self.constant and not math.isfinite(value):
+                raise ExpressionError(f'{_short(self.text, 80)}: gives a non-finite value ({value})')
+        if fastest > EVALUATION_BUDGET:
+            msg = (f'{_short(self.text, 80)}: takes {fastest * 1e3:.1f} ms to evaluate '
+                   f'(at most {EVALUATION_BUDGET * 1e3:g} ms)')
+            raise ExpressionError(msg)
 
     def __repr__(self) -> str:
         return f'Expression({self.text!r})'
 
     def _fail(self, node: ast.AST, why: str) -> ExpressionError:
         col = getattr(node, 'col_offset', 0) + 1
-        return ExpressionError(f'{self.text!r}, column {col}: {why}')
+        return ExpressionError(f'{_short(self.text, 80)}, column {col}: {why}')
 
     def _compile(self, node: ast.AST, depth: int) -> Node:  # noqa: C901 - one case per node type
         if depth > MAX_DEPTH:
@@ -114,7 +196,7 @@ class Expression:
         sub = depth + 1
         if isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
-                raise self._fail(node, f'only numbers are allowed, not {node.value!r}')
+                raise self._fail(node, f'only numbers are allowed, not {_short(node.value)}')
             value = float(node.value)
             return lambda env: value
         if isinstance(node, ast.Name):
@@ -125,8 +207,7 @@ class Expression:
             if node.id in CONSTANTS:
                 value = CONSTANTS[node.id]
                 return lambda env: value
-            known = ', '.join(self.variables) or 'none'
-            raise self._fail(node, f'unknown name {node.id!r} (variables: {known}; constants: pi, e)')
+            raise self._fail(node, unknown_name(node.id, self.variables))
         if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
             op, a, b = _BINARY[type(node.op)], self._compile(node.left, sub), self._compile(node.right, sub)
             return lambda env: op(a(env), b(env))
@@ -169,11 +250,29 @@ class Expression:
         raise self._fail(node, f'{type(node).__name__} is not allowed in an expression')
 
 
+def _short(value: object, width: int = 40) -> str:
+    """``repr(value)``, cut to ``width`` characters so that it fits in a one-line reason."""
+    text = repr(value)
+    return text if len(text) <= width else f'{text[:width - 3]}...'
+
+
+def unknown_name(name: str, variables: Iterable[str]) -> str:
+    """Why ``name`` is refused: with the close matches among ``variables`` and the constants."""
+    variables = list(variables)
+    close = difflib.get_close_matches(name, [*variables, *CONSTANTS], n=3)
+    hint = f'did you mean {" or ".join(close)}? ' if close else ''
+    known = ', '.join(variables) or 'none'
+    return f'unknown name {name!r} ({hint}variables: {known}; constants: pi, e)'
+
+
 def free_names(text: str) -> set[str]:
-    """The variable names ``text`` refers to (not functions, not ``pi``/``e``); no checks."""
+    """The variable names ``text`` refers to (not functions, not ``pi``/``e``); no checks
+    (none for a text longer than an expression may be)."""
+    if not isinstance(text, str) or len(text) > MAX_LENGTH:
+        return set()
     try:
         tree = ast.parse(text.strip(), mode='eval')
-    except SyntaxError:
+    except (SyntaxError, ValueError, MemoryError, RecursionError):
         return set()
     called = {id(n.func) for n in ast.walk(tree) if isinstance(n, ast.Call)}
     return {n.id for n in ast.walk(tree)
