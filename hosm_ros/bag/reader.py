@@ -12,6 +12,7 @@ from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.rosbag2 import Reader, ReaderError
 from rosbags.typesys import Stores, get_typestore
 
+from hosm_ros.bag.repair import MAGIC as MCAP_MAGIC
 from hosm_ros.bag.writer import BagError
 
 
@@ -44,12 +45,14 @@ class BagInfo:
 def info(path: str | Path) -> BagInfo:
     """What ``ros2 bag info`` tells about a bag (metadata.yaml, checked against the storage)."""
     path = Path(path)
-    if path.is_dir() and not (path / 'metadata.yaml').exists():
-        msg = (f'{path} has no metadata.yaml: its recorder stopped before closing it. '
-               f'Recover what it holds with: hosm bag reindex {path}')
-        raise BagError(msg)
+    _check_folder(path)
     try:
-        meta = yaml.safe_load((path / 'metadata.yaml').read_text(encoding='utf-8'))['rosbag2_bagfile_information']
+        meta = yaml.safe_load((path / 'metadata.yaml').read_text(encoding='utf-8'))
+        if not isinstance(meta, dict) or not isinstance(meta.get('rosbag2_bagfile_information'), dict):
+            msg = f'cannot read bag {path}: its metadata.yaml is not rosbag2 metadata'
+            raise BagError(msg)
+        meta = meta['rosbag2_bagfile_information']
+        _check_storage_files(path, meta)
         with Reader(path) as reader:
             topics = tuple(
                 TopicSummary(c.topic, c.msgtype, c.msgcount, getattr(c.ext, 'serialization_format', 'cdr'))
@@ -61,17 +64,62 @@ def info(path: str | Path) -> BagInfo:
         return BagInfo(path, files, size, str(meta['storage_identifier']), str(meta.get('ros_distro') or ''),
                        start, start + int(meta['duration']['nanoseconds']) if count else 0, count,
                        topics, {str(k): str(v) for k, v in (meta.get('custom_data') or {}).items()})
-    except (ReaderError, OSError, KeyError, TypeError, yaml.YAMLError) as exc:
+    except (ReaderError, OSError, KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
         msg = f'cannot read bag {path}: {exc}'
         raise BagError(msg) from exc
+
+
+def _check_folder(path: Path) -> None:
+    """Refuse at once what is no bag folder, and a bag whose recorder never closed it."""
+    if not path.exists():
+        msg = f'no bag at {path}'
+        raise BagError(msg)
+    if not path.is_dir():
+        msg = f'{path} is not a bag: a bag is the folder that holds metadata.yaml and the storage files'
+        raise BagError(msg)
+    if not (path / 'metadata.yaml').exists():
+        msg = (f'{path} has no metadata.yaml: its recorder stopped before closing it. '
+               f'Recover what it holds with: hosm bag reindex {path}')
+        raise BagError(msg)
+
+
+def _check_storage_files(path: Path, meta: dict) -> None:
+    """Every storage file metadata.yaml names is there, and an MCAP file ends as MCAP files end.
+
+    A file cut short (copied in part, or written by a recorder killed after it wrote the
+    metadata of an earlier split) loses its summary and end magic; rosbags then says only
+    that the magic is invalid, so the way out is named here.
+    """
+    for name in meta.get('relative_file_paths') or []:
+        file = path / str(name)
+        if not file.is_file():
+            msg = f'cannot read bag {path}: its storage file {name} is missing'
+            raise BagError(msg)
+        if file.suffix == '.mcap' and not _ends_as_mcap(file):
+            msg = (f'{file} is cut short (no MCAP footer): recover its complete records with: '
+                   f'hosm bag reindex {path}')
+            raise BagError(msg)
+
+
+def _ends_as_mcap(file: Path) -> bool:
+    size = file.stat().st_size
+    if size < 2 * len(MCAP_MAGIC):
+        return False
+    with file.open('rb') as f:
+        f.seek(size - len(MCAP_MAGIC))
+        return f.read() == MCAP_MAGIC
 
 
 def messages(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:
     """``(topic, timestamp_ns, message)`` in time order, decoded from the bag's own definitions."""
     wanted = set(topics) if topics is not None else None
+    if wanted is not None and not wanted:
+        return          # rosbags reads every topic when given no connection: none asked, none read
     try:
         with AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_KILTED)) as reader:
             connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
+            if not connections:
+                return
             for connection, timestamp, raw in reader.messages(connections=connections):
                 yield connection.topic, timestamp, reader.deserialize(raw, connection.msgtype)
     except (AnyReaderError, ReaderError, OSError) as exc:

@@ -118,10 +118,13 @@ def _decompress(body: bytes, compression: str, size: int) -> bytes:
 def scan_mcap(path: Path) -> Recovered:
     """Every complete schema, channel and message in an MCAP file, in file order."""
     data = path.read_bytes()
+    out = Recovered()
+    if MAGIC.startswith(data):
+        out.lost_bytes = len(data)     # killed before its header reached the disk: nothing in it
+        return out
     if not data.startswith(MAGIC):
         msg = f'{path} is not an MCAP file'
         raise BagError(msg)
-    out = Recovered()
     schemas: dict[int, tuple[str, str]] = {}
     good_end = len(MAGIC)
     complete = False

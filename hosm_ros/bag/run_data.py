@@ -108,12 +108,48 @@ class Run:
     commands: dict[int, np.ndarray] = field(default_factory=dict)   # step -> commanded input
     events: list[Event] = field(default_factory=list)
     custom_data: dict[str, str] = field(default_factory=dict)
+    types: dict[str, tuple[str, ...]] = field(default_factory=dict)   # message type -> its topics in the bag
 
     @property
     def dt(self) -> float:
         if self.plant is None or len(self.plant.t) < 2:
             return float('nan')
         return float(np.median(np.diff(self.plant.t)))
+
+
+class NoRunData(BagError):
+    """A readable bag that holds none of what a verb needs (no plant state, no controller status)."""
+
+
+def require_plant(run: Run, what: str) -> PlantTrace:
+    """The run's plant trace, or a clear :class:`NoRunData` saying why there is ``nothing to <what>``."""
+    if run.plant is not None and len(run.plant.t):
+        return run.plant
+    if PLANT_STATE in run.types:
+        msg = (f'no message on {", ".join(run.types[PLANT_STATE])} in {run.path} (the run stopped before '
+               f'step 0): nothing to {what}')
+    else:
+        msg = f'no plant state ({PLANT_STATE}) in {run.path}: nothing to {what}{_holds(run)}'
+    raise NoRunData(msg)
+
+
+def require_controllers(run: Run, what: str) -> dict[str, ControllerTrace]:
+    """The run's controller traces, or a clear :class:`NoRunData` saying why there is ``nothing to <what>``."""
+    if run.controllers:
+        return run.controllers
+    if CONTROLLER_STATUS in run.types:
+        msg = (f'no message on {", ".join(run.types[CONTROLLER_STATUS])} in {run.path} (the run stopped before '
+               f'step 0): nothing to {what}')
+    else:
+        msg = f'no controller status ({CONTROLLER_STATUS}) in {run.path}: nothing to {what}{_holds(run)}'
+    raise NoRunData(msg)
+
+
+def _holds(run: Run) -> str:
+    if not run.types:
+        return ' (the bag holds no topic)'
+    names = sorted(name for names in run.types.values() for name in names)
+    return f' (it holds {", ".join(names)})'
 
 
 def load(path: str | Path, progress: Callable[[int, int], None] | None = None) -> Run:
@@ -136,6 +172,7 @@ def load(path: str | Path, progress: Callable[[int, int], None] | None = None) -
     command_topics = set(by_type.get(CONTROL_COMMAND, []))
     command_topics = {t for t in command_topics if t.endswith('plant/command')} or command_topics
     event_topics = set(by_type.get(SUPERVISOR_EVENT, []))
+    supervisor_topics = set(by_type.get(SUPERVISOR_STATUS, []))
     structured = bool(event_topics)
     for i, (topic, _, msg) in enumerate(messages(path, wanted)):
         if progress and i % 2000 == 0:
@@ -148,14 +185,14 @@ def load(path: str | Path, progress: Callable[[int, int], None] | None = None) -
             commands[int(msg.step)] = np.asarray(msg.input, dtype=float)
         elif topic in event_topics:
             events.append(_event(msg))
-        elif topic in by_type.get(CONTROL_COMMAND, []):
-            continue
-        elif not structured and msg.last_event and msg.last_event != last_event:
+        elif topic in supervisor_topics and not structured and msg.last_event and msg.last_event != last_event:
+            # bags from before the events topic: the switches are read off the latched status
             last_event = msg.last_event
             events.append(Event(_seconds(msg.header.stamp), msg.last_event))
     if progress:
         progress(total, total)
-    return Run(Path(path), _plant(plant_rows), _controllers(status_rows), commands, events, bag.custom_data)
+    return Run(Path(path), _plant(plant_rows), _controllers(status_rows), commands, events, bag.custom_data,
+               {ty: tuple(names) for ty, names in by_type.items()})
 
 
 def _event(msg: Any) -> Event:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hosm_ros.bag.run_data import load
+from hosm_ros.bag.run_data import load, require_plant
 
 
 @dataclass(frozen=True)
@@ -38,14 +38,15 @@ class RunSummary:
 
 
 def summarize(path: str | Path) -> RunSummary:
+    """The summary of a run; a bag without plant state is a :class:`~hosm_ros.bag.run_data.NoRunData`."""
     run = load(path)
+    p = require_plant(run, 'summarise')
     summary = RunSummary(Path(path), commands=len(run.commands))
-    if run.commands:
-        summary.peak_u = float(max(np.max(np.abs(u)) for u in run.commands.values() if len(u)))
-    if run.plant is not None and len(run.plant.t):
-        p = run.plant
-        summary.plant, summary.steps, summary.sim_time = p.plant, int(p.step[-1]), float(p.t[-1])
-        summary.missed, summary.late, summary.rejected = (int(v) for v in p.counters[-1])
+    inputs = [np.max(np.abs(u)) for u in run.commands.values() if len(u)]
+    if inputs:
+        summary.peak_u = float(max(inputs))
+    summary.plant, summary.steps, summary.sim_time = p.plant, int(p.step[-1]), float(p.t[-1])
+    summary.missed, summary.late, summary.rejected = (int(v) for v in p.counters[-1])
     summary.events = [e for e in run.events if e.kind in ('switch', 'fault', 'refused')]
     for name, c in run.controllers.items():
         n = c.reference.shape[1] if c.reference.ndim == 2 else 0

@@ -99,10 +99,10 @@ def _plot(args: argparse.Namespace) -> int:
     def text() -> str:
         from hosm_ros.bag import plots
         from hosm_ros.bag.fields import tables
+        from hosm_ros.bag.run_data import require_controllers
         signals = _signals(args.signal)
         run = _load(args.bag)
-        if not run.controllers:
-            raise BagError(f'{args.bag} has no ControllerStatus topic to plot')
+        require_controllers(run, 'plot')
         extra = tables(args.bag, {t for t, _ in signals}) if signals else None
         stem = Path(args.output) if args.output else Path(args.bag) / 'plots' / 'run'
         paths = plots.save(plots.run_figure(run, signals, extra), stem, args.format)
@@ -115,19 +115,28 @@ def _export(args: argparse.Namespace) -> int:
         from hosm_ros.bag.fields import file_name, tables, write_csv, write_parquet
         bag = info(args.bag)
         known = {t.name for t in bag.topics}
+        if not known:
+            raise BagError(f'{args.bag} holds no topic: nothing to export')
         topics = args.topics or [t.name for t in bag.topics
                                  if t.msgtype.startswith('hosm_msgs/') or t.name == '/clock']
+        if not topics:
+            raise BagError(f'{args.bag} has no hosm topic nor /clock to export by default; name the topics with '
+                           f'--topics (it has {", ".join(sorted(known))})')
         missing = [t for t in topics if t not in known]
         if missing:
             raise BagError(f'no topic {", ".join(missing)} in {args.bag} (it has {", ".join(sorted(known))})')
+        found = tables(args.bag, topics)
+        if not found:
+            raise BagError(f'no message on {", ".join(topics)} in {args.bag}: nothing to export')
         folder = Path(args.output) if args.output else Path(args.bag) / 'export'
         folder.mkdir(parents=True, exist_ok=True)
         lines = []
         writer = write_csv if args.format == 'csv' else write_parquet
-        for topic, table in tables(args.bag, topics).items():
+        for topic, table in found.items():
             path = folder / f'{file_name(topic)}.{args.format}'
             writer(table, path)
             lines.append(f'wrote {path} ({len(table.time)} rows, {len(table.columns)} columns)')
+        lines += [f'{topic}: no message, no file' for topic in topics if topic not in found]
         return '\n'.join(lines)
     return _report(text)
 
@@ -135,13 +144,22 @@ def _export(args: argparse.Namespace) -> int:
 def _metrics(args: argparse.Namespace) -> int:
     def text() -> str:
         from hosm_ros.bag import metrics
-        rows = metrics.segments(_load(args.bag), args.band, args.hf_cutoff)
-        if not rows:
-            raise BagError(f'{args.bag} has no active controller segment')
+        rows = _segments(args.bag, _load(args.bag), 'measure', args.band, args.hf_cutoff)
         if args.csv:
             _write_metrics_csv(rows, Path(args.csv))
         return metrics.format_table(rows, f'metrics of {args.bag}')
     return _report(text)
+
+
+def _segments(path: str, run, what: str, band: float = 0.02, hf_cutoff: float = 50.0) -> list:
+    """The run's metrics per segment; a bag with no active controller segment is a clear error."""
+    from hosm_ros.bag import metrics
+    from hosm_ros.bag.run_data import require_controllers
+    require_controllers(run, what)
+    rows = metrics.segments(run, band, hf_cutoff)
+    if not rows:
+        raise BagError(f'{path}: no controller was active in this run: nothing to {what}')
+    return rows
 
 
 def _write_metrics_csv(rows, path: Path) -> None:
@@ -157,7 +175,7 @@ def _compare(args: argparse.Namespace) -> int:
     def text() -> str:
         from hosm_ros.bag import metrics, plots
         a, b = _load(args.bag_a), _load(args.bag_b)
-        ma, mb = metrics.segments(a), metrics.segments(b)
+        ma, mb = _segments(args.bag_a, a, 'compare'), _segments(args.bag_b, b, 'compare')
         la, lb = Path(args.bag_a).name, Path(args.bag_b).name
         lines = [metrics.format_table(ma, f'A: {args.bag_a}'), '', metrics.format_table(mb, f'B: {args.bag_b}'),
                  '', 'B - A, segment by segment:']

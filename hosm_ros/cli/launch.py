@@ -195,12 +195,22 @@ class Run:
 
 
 def _bag_report(bag: Path, summary: bool) -> str:
+    """The run's summary from its bag, or one line saying why there is none (never a traceback).
+
+    A run that stopped before step 0 (a plant that failed at start, an early Ctrl-C) leaves a
+    bag without plant state; a recorder that never started leaves no bag at all.
+    """
+    from hosm_ros.bag.run_data import NoRunData
     from hosm_ros.bag.summary import format_summary, summarize
     from hosm_ros.bag.writer import BagError
+    if not bag.exists():
+        return f'bag: none was written at {bag}'
     if not summary:
         return f'bag: {bag}'
     try:
         return format_summary(summarize(bag))
+    except NoRunData as exc:
+        return f'no summary: {exc}\nbag: {bag}'
     except BagError as exc:
         return f'bag: {bag} cannot be read: {exc}'
 
@@ -218,6 +228,11 @@ def main(args: argparse.Namespace) -> int:
     record = {**scn.record, 'enabled': False} if args.no_record else scn.record
     scn = dataclasses.replace(scn, duration=args.duration or scn.duration, record=record, mode=args.mode or scn.mode)
     bag = Path(args.bag) if args.bag else Path(args.bag_dir) / f'{scn.name}_{datetime.now():%Y%m%d_%H%M%S}'
+    if not args.bag and bag.resolve().parent != Path(args.bag_dir).resolve():
+        # scenario.load refuses such names already; the bag folder is never made anywhere else
+        print(f'error: scenario {scn.path}: name: {scn.name!r} would put the bag outside {args.bag_dir}',
+              file=sys.stderr)
+        return 2
     from hosm_ros.bag.writer import BagError, check_output
     try:
         check_output(bag)
