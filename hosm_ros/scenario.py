@@ -22,9 +22,12 @@ for) on top. This module only reads and checks; ``hosm launch`` starts the proce
 
 from __future__ import annotations
 
+import difflib
+import math
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import Any
 
 import yaml
@@ -158,62 +161,173 @@ def find(name_or_path: str, params_dir: Path) -> Path:
     raise ScenarioError(msg)
 
 
-def load(path: Path, params_dir: Path) -> Scenario:
-    try:
-        data = yaml.safe_load(path.read_text(encoding='utf-8'))
-    except (OSError, yaml.YAMLError) as exc:
-        msg = f'cannot read scenario {path}: {exc}'
-        raise ScenarioError(msg) from exc
-    if not isinstance(data, dict) or not isinstance(data.get('scenario'), dict):
-        msg = f'{path}: a scenario file has a top-level "scenario:" mapping'
-        raise ScenarioError(msg)
-    s = data['scenario']
-    mode = s.get('mode', 'lockstep')
-    if mode not in ('lockstep', 'realtime'):
-        msg = f'{path}: mode must be lockstep or realtime, not {mode!r}'
-        raise ScenarioError(msg)
-    duration = s.get('duration')
-    if not isinstance(duration, (int, float)) or isinstance(duration, bool) or not duration > 0:
-        msg = f'{path}: duration must be a positive number of seconds, not {duration!r}'
-        raise ScenarioError(msg)
-    nodes = []
-    for i, entry in enumerate(s.get('nodes') or []):
-        if not isinstance(entry, dict) or 'executable' not in entry:
-            msg = f'{path}: node {i} needs an "executable"'
-            raise ScenarioError(msg)
-        exe = str(entry['executable'])
-        files = []
-        for f in entry.get('params_files') or []:
-            p = params_dir / f
-            if not p.is_file():
-                msg = f'{path}: node {exe}: parameter file {f} not found in {params_dir}'
-                raise ScenarioError(msg)
-            files.append(p)
-        role = entry.get('role', role_of(exe))
-        if role not in ROLES:
-            msg = f'{path}: node {exe}: role must be one of {", ".join(ROLES)}'
-            raise ScenarioError(msg)
-        parameters = entry.get('parameters') or {}
-        if not isinstance(parameters, dict):
-            msg = f'{path}: node {exe}: parameters must be a mapping'
-            raise ScenarioError(msg)
-        nodes.append(NodeSpec(exe, str(entry.get('name', default_name(exe))), role, tuple(files), parameters))
+#: The keys a scenario file may have, at each level; anything else is a typo or a setting
+#: that would be silently ignored, so it is refused with the closest key.
+FILE_KEYS = ('scenario',)
+SCENARIO_KEYS = ('name', 'description', 'mode', 'duration', 'record', 'nodes')
+NODE_KEYS = ('executable', 'name', 'role', 'params_files', 'parameters')
+RECORD_KEYS = ('storage', 'compression', 'topics', 'enabled')
+MODES = ('lockstep', 'realtime')
+#: rcl's rule for a node name (rmw_validate_node_name): letters, digits, underscores, no
+#: leading digit, at most 255 characters.
+NODE_NAME = re.compile(r'[A-Za-z_][A-Za-z0-9_]{0,254}')
+#: A scenario name becomes a bag folder name (``<bag-dir>/<name>_<time>``): one plain path
+#: component, never hidden, never ``..``.
+SCENARIO_NAME = re.compile(r'[A-Za-z0-9_][A-Za-z0-9_.-]{0,199}')
+RECORDER = 'recorder'   # the name hosm launch gives its recorder
+
+
+def _fail(path: Path, key: str, problem: str) -> ScenarioError:
+    """The one-line refusal: ``scenario <file>: <key>: <problem>``."""
+    return ScenarioError(f'scenario {path}: {key}: {problem}')
+
+
+def _check_keys(path: Path, where: str, data: dict, allowed: tuple[str, ...]) -> None:
+    for key in data:
+        if key not in allowed:
+            close = difflib.get_close_matches(str(key), allowed, n=1)
+            hint = f'did you mean {close[0]}?' if close else f'the keys are {", ".join(allowed)}'
+            raise _fail(path, f'{where}{key}', f'unknown key ({hint})')
+
+
+def _one_line(exc: Exception) -> str:
+    return ' '.join(str(exc).split())
+
+
+def package_params_roots(params_dir: Path) -> tuple[Path, ...]:
+    """Where the package's parameter files may really live, after symbolic links.
+
+    The params folder itself, and the source tree's params/ this package runs from: an
+    editable install links the whole folder there, ``colcon build --symlink-install`` links
+    each installed file to its source.
+    """
+    roots = [params_dir.resolve()]
+    source = Path(__file__).resolve().parent.parent / 'params'
+    if source.is_dir() and source.resolve() not in roots:
+        roots.append(source.resolve())
+    return tuple(roots)
+
+
+def _params_file(path: Path, key: str, name: object, params_dir: Path) -> Path:
+    """A parameter file named relative to params/, checked to be one of the package's own."""
+    if not isinstance(name, str) or not name.strip():
+        raise _fail(path, key, f'a parameter file is named relative to {params_dir}, not {name!r}')
+    relative = PurePath(name)
+    if relative.is_absolute() or '..' in relative.parts:
+        raise _fail(path, key, f'{name} is outside the package\'s params folder {params_dir} '
+                               '(name a file relative to it, without ..)')
+    file = params_dir / relative
+    if not file.is_file():
+        raise _fail(path, key, f'parameter file {name} not found in {params_dir}')
+    real = file.resolve()
+    if not any(real.is_relative_to(root) for root in package_params_roots(params_dir)):
+        raise _fail(path, key, f'{name} is a link to {real}, outside the package\'s params folder')
+    return file
+
+
+def _node(path: Path, i: int, entry: object, params_dir: Path) -> NodeSpec:
+    """One entry of ``nodes``, every key checked; errors name ``nodes[i].<key>``."""
+    where = f'nodes[{i}]'
+    if not isinstance(entry, dict) or 'executable' not in entry:
+        raise _fail(path, where, 'a node entry is a mapping with an "executable"')
+    _check_keys(path, f'{where}.', entry, NODE_KEYS)
+    exe = entry['executable']
+    if not isinstance(exe, str) or not exe.strip():
+        raise _fail(path, f'{where}.executable', f'must name a hosm_ros executable, not {exe!r}')
+    name_key = f'{where}.name' if 'name' in entry else f'{where}.executable'
+    name = entry.get('name', default_name(exe))
+    if not isinstance(name, str) or not NODE_NAME.fullmatch(name):
+        also = '' if 'name' in entry else '; give the node a valid name:'
+        raise _fail(path, name_key, f'{name!r} is not a valid ROS node name (letters, digits and underscores, '
+                                    f'not starting with a digit){also}')
+    if name == RECORDER:
+        raise _fail(path, name_key, f'{RECORDER!r} is the name of the recorder hosm launch starts; '
+                                    'give this node another name')
+    files = entry.get('params_files') or []
+    if not isinstance(files, list):
+        raise _fail(path, f'{where}.params_files', f'must be a list of files relative to {params_dir}')
+    paths = tuple(_params_file(path, f'{where}.params_files[{j}]', f, params_dir) for j, f in enumerate(files))
+    role = entry.get('role', role_of(exe))
+    if role not in ROLES:
+        raise _fail(path, f'{where}.role', f'must be one of {", ".join(ROLES)}, not {role!r}')
+    parameters = entry.get('parameters') or {}
+    if not isinstance(parameters, dict) or not all(isinstance(k, str) for k in parameters):
+        raise _fail(path, f'{where}.parameters', 'must be a mapping of parameter names to values')
+    return NodeSpec(exe, name, role, paths, parameters)
+
+
+def _record(path: Path, record: object) -> dict[str, Any]:
+    """The ``record`` mapping: which storage and compression, which topics, recorded or not."""
+    from hosm_ros.bag.writer import COMPRESSIONS, STORAGES
+    record = {} if record is None else record
+    if not isinstance(record, dict):
+        raise _fail(path, 'record', 'must be a mapping (storage, compression, topics, enabled)')
+    _check_keys(path, 'record.', record, RECORD_KEYS)
+    choices = {'storage': tuple(STORAGES), 'compression': COMPRESSIONS}
+    for key, allowed in choices.items():
+        if key in record and record[key] not in allowed:
+            raise _fail(path, f'record.{key}', f'must be one of {", ".join(allowed)}, not {record[key]!r}')
+    topics = record.get('topics') or []
+    if not isinstance(topics, list) or not all(isinstance(x, str) and x for x in topics):
+        raise _fail(path, 'record.topics', 'must be a list of topic names (empty: every topic)')
+    if not isinstance(record.get('enabled', True), bool):
+        raise _fail(path, 'record.enabled', f'must be true or false, not {record["enabled"]!r}')
+    return record
+
+
+def _duration(path: Path, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise _fail(path, 'duration', f'must be a finite number of seconds > 0, not {value!r}')
+    return float(value)
+
+
+def _scenario_name(path: Path, value: object, given: bool) -> str:
+    """The scenario's name (given, or the file's stem), safe as a bag folder name inside ``--bag-dir``."""
+    if not isinstance(value, str) or not SCENARIO_NAME.fullmatch(value) or '..' in value:
+        whose = '' if given else ' (the file\'s name, as the scenario has no name:)'
+        raise _fail(path, 'name', f'{value!r}{whose} cannot name a bag folder: use letters, digits, _ . and - '
+                                  '(no path separator, no .., not starting with .)')
+    return value
+
+
+def _check_roles(path: Path, nodes: list[NodeSpec]) -> None:
+    """One plant, unique names, at most one supervisor, and one that chooses among several controllers."""
     if sum(n.role == 'plant' for n in nodes) != 1:
-        msg = f'{path}: a scenario needs exactly one plant node'
-        raise ScenarioError(msg)
+        raise _fail(path, 'nodes', 'a scenario needs exactly one plant node')
     names = [n.name for n in nodes]
     if len(set(names)) != len(names):
-        msg = f'{path}: node names must be unique, got {names}'
-        raise ScenarioError(msg)
+        raise _fail(path, 'nodes', f'node names must be unique, got {names}')
     if sum(n.role == 'supervisor' for n in nodes) > 1:
-        msg = f'{path}: a scenario has at most one supervisor'
-        raise ScenarioError(msg)
+        raise _fail(path, 'nodes', 'a scenario has at most one supervisor')
     if sum(n.role == 'controller' for n in nodes) > 1 and not any(n.role == 'supervisor' for n in nodes):
-        msg = f'{path}: several controllers need a supervisor (only one may command the plant)'
+        raise _fail(path, 'nodes', 'several controllers need a supervisor (only one may command the plant)')
+
+
+def load(path: Path, params_dir: Path) -> Scenario:
+    """Read and check a scenario file; any problem is a one-line :class:`ScenarioError` naming its key."""
+    try:
+        data = yaml.safe_load(path.read_text(encoding='utf-8'))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        msg = f'scenario {path}: cannot read it: {_one_line(exc)}'
+        raise ScenarioError(msg) from exc
+    if not isinstance(data, dict) or not isinstance(data.get('scenario'), dict):
+        msg = f'scenario {path}: a scenario file has a top-level "scenario:" mapping'
         raise ScenarioError(msg)
-    record = s.get('record') or {}
-    if not isinstance(record, dict):
-        msg = f'{path}: record must be a mapping'
-        raise ScenarioError(msg)
-    return Scenario(str(s.get('name', path.stem)), str(s.get('description', '')).strip(), mode,
-                    float(duration), tuple(nodes), record, path)
+    _check_keys(path, '', data, FILE_KEYS)
+    s = data['scenario']
+    _check_keys(path, '', s, SCENARIO_KEYS)
+    mode = s.get('mode', 'lockstep')
+    if mode not in MODES:
+        raise _fail(path, 'mode', f'must be lockstep or realtime, not {mode!r}')
+    duration = _duration(path, s.get('duration'))
+    name = _scenario_name(path, s.get('name', path.stem), 'name' in s)
+    description = s.get('description', '')
+    if not isinstance(description, str):
+        raise _fail(path, 'description', 'must be text')
+    entries = s.get('nodes') or []
+    if not isinstance(entries, list):
+        raise _fail(path, 'nodes', 'must be a list of node entries')
+    nodes = [_node(path, i, entry, params_dir) for i, entry in enumerate(entries)]
+    _check_roles(path, nodes)
+    record = _record(path, s.get('record'))
+    return Scenario(name, description.strip(), mode, duration, tuple(nodes), record, path)
