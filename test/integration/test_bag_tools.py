@@ -110,6 +110,11 @@ def test_a_killed_recorder_loses_at_most_its_last_flush(spawn, probe, tmp_path):
     assert 'the run goes on unrecorded' in run.stderr and 'plant finished' in run.stdout
     info = hosm('bag', 'info', str(bag), env=dict(os.environ))
     assert info.returncode == 1 and 'hosm bag reindex' in info.stderr
+    assert f'hosm bag reindex {bag}' in run.stdout                     # the launcher's own summary says so
+    for verb in ('summary', 'plot', 'export', 'metrics'):               # and so does every report
+        report = hosm('bag', verb, str(bag), env=dict(os.environ))
+        assert report.returncode == 1 and f'hosm bag reindex {bag}' in report.stderr, (verb, report.stderr)
+        assert 'Traceback' not in report.stderr
     fixed = hosm('bag', 'reindex', str(bag), env=dict(os.environ))
     assert fixed.returncode == 0, fixed.stderr
     steps = [m.step for _, _, m in messages(Path(f'{bag}_reindexed'), ['/plant/state'])]
@@ -155,3 +160,25 @@ def test_recorder_topic_selection_and_splits(tmp_path, ros_env):
     assert [k for _, k in stamps] == list(range(601))
     # /clock is not recorded, but still gives the bag its sim-time stamps
     assert stamps[-1][0] == 600_000_000
+
+
+def test_a_run_whose_plant_fails_at_start_reports_its_bag_without_a_traceback(ros_env, tmp_path):
+    """The plant refuses its dt at start: the bag holds no plant state, and the launcher says so."""
+    bag = tmp_path / 'no_plant'
+    result = hosm('launch', 'motor_position', '--bag', str(bag), '--set', 'motor_plant:dt=-1', '--timeout', '60',
+                  env=ros_env, timeout=120)
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert 'Traceback' not in result.stdout + result.stderr
+    assert 'dt' in result.stderr and 'plant exited with code' in result.stdout
+    lines = result.stdout.strip().splitlines()
+    if not bag.exists():                          # the recorder was stopped before it opened its bag
+        assert lines[-1] == f'bag: none was written at {bag}'
+        return
+    assert lines[-1] == f'bag: {bag}' and lines[-2].startswith('no summary: '), lines[-3:]
+    assert 'nothing to summarise' in lines[-2]
+    info = hosm('bag', 'info', str(bag), env=ros_env)
+    assert info.returncode == 0 and 'scenario:          motor_position' in info.stdout, info.stderr
+    for verb, says in (('summary', 'nothing to summarise'), ('metrics', 'nothing to measure'),
+                       ('plot', 'nothing to plot')):
+        report = hosm('bag', verb, str(bag), env=ros_env)
+        assert report.returncode == 1 and says in report.stderr and report.stderr.count('\n') == 1, report.stderr
