@@ -143,7 +143,13 @@ class Schema:
         self.constraints: tuple[Constraint, ...] = tuple(constraints)
 
     @classmethod
-    def from_dataclass(cls, klass: type) -> Schema:
+    def from_dataclass(cls, klass: type, bound: float | None = None) -> Schema:
+        """The schema of ``klass``'s :func:`param` fields and ``CONSTRAINTS``.
+
+        ``bound`` (optional): every number without a min or max of its own gets ``-bound`` or
+        ``+bound`` there, so that no value of it is absurd (a gain of 1e308); the range is in
+        the spec and so in the parameter descriptor.
+        """
         specs = []
         for fld in dataclasses.fields(klass):
             meta = fld.metadata.get('hosm')
@@ -156,6 +162,8 @@ class Schema:
             kind = _kind_of(fld.type)
             if kind == 'double' and isinstance(default, int):
                 default = float(default)
+            if bound is not None and kind in ('double', 'integer', 'double_array'):
+                meta = _bounded(meta, bound, kind == 'integer')
             specs.append(ParamSpec(name=fld.name, kind=kind, default=default, **meta))
         constraints: Sequence[Constraint] = getattr(klass, 'CONSTRAINTS', ())
         return cls(specs, constraints)
@@ -207,6 +215,13 @@ class Schema:
             elif spec.kind == 'double':
                 merged[name] = float(merged[name])
         return klass(**merged)
+
+
+def _bounded(meta: dict[str, Any], bound: float, integer: bool) -> dict[str, Any]:
+    """``meta`` with ``-bound``/``+bound`` where it has no min/max."""
+    limit = int(bound) if integer else float(bound)
+    return {**meta, 'min': -limit if meta['min'] is None else meta['min'],
+            'max': limit if meta['max'] is None else meta['max']}
 
 
 def _mentions(text: str, name: str) -> bool:

@@ -40,13 +40,22 @@ from hosm_ros.control.dynamic_sliding import DynamicSlidingMode, TerminalSurface
 from hosm_ros.control.expressions import Expression, ExpressionError, check as check_expressions
 from hosm_ros.control.first_order import FirstOrderSMC, ReachingLaw
 from hosm_ros.control.khan import KhanLaw
-from hosm_ros.control.law import Law
+from hosm_ros.control.law import GAIN_BOUND, Law
 from hosm_ros.control.pid import PID
 from hosm_ros.control.second_order import DriftAlgorithm, PrescribedLaw, SubOptimal, Twisting
 from hosm_ros.control.super_twisting import SuperTwistingLaw
-from hosm_ros.control.sliding import SURFACE_VARIABLES, Surface, SurfaceError
+from hosm_ros.control.sliding import SURFACE_VARIABLES, Surface, SurfaceError, missing_outputs
 from plant_sim.schema import Constraint, ParamSpec, Schema, SchemaError, param
 
+
+#: Largest magnitude of a command, a command limit and a set point, in the plant's units: far
+#: beyond any actuator or output range of the plants here (the IC engine's speed in rpm is
+#: about 1e3), far below where arithmetic overflows. With no ``u_min``/``u_max`` the command is
+#: limited to +-COMMAND_BOUND, so that no absurd u ever reaches a plant.
+COMMAND_BOUND = 1e6
+REFERENCE_BOUND = 1e6
+#: Latest sim time a reference schedule may name (s, about 30 years).
+TIME_BOUND = 1e9
 
 #: The control laws a controller can host, by the name of its ``algorithm`` parameter.
 LAWS: dict[str, type] = {law.name: law for law in (
@@ -85,12 +94,15 @@ class Tracking:
     tracked_outputs: tuple[str, ...] = param(['theta'], doc='output each channel makes follow its reference')
     surfaces: tuple[str, ...] = param(['5*e + omega'], doc='sliding variable of each channel: an expression of '
                                       'the outputs, t, r (reference) and e (tracked output - r)')
-    reference: tuple[float, ...] = param([0.0], unit='output units', doc='set point of each channel')
-    reference_times: tuple[float, ...] = param([], unit='s', doc='sim times of scheduled set-point changes', min=0.0)
+    reference: tuple[float, ...] = param([0.0], unit='output units', doc='set point of each channel',
+                                         min=-REFERENCE_BOUND, max=REFERENCE_BOUND)
+    reference_times: tuple[float, ...] = param([], unit='s', doc='sim times of scheduled set-point changes',
+                                               min=0.0, max=TIME_BOUND)
     reference_values: tuple[float, ...] = param([], unit='output units',
-                                                doc='set points from reference_times on, one row of channels each')
+                                                doc='set points from reference_times on, one row of channels each',
+                                                min=-REFERENCE_BOUND, max=REFERENCE_BOUND)
     control_direction: tuple[float, ...] = param([1.0], doc='sign of the input gain per channel (one value, or one '
-                                                 'per channel): +1 if more u raises s\'\'')
+                                                 'per channel): +1 if more u raises s\'\'', min=-1.0, max=1.0)
     reference_interpolation: str = param('hold', doc='between scheduled points: hold (steps) or linear (ramps)',
                                          choices=('hold', 'linear'))
     surface_derivatives: tuple[str, ...] = param([], doc='ds/dt of each channel from measured outputs, for laws '
@@ -146,13 +158,17 @@ class OutputStage:
                       choices=('direct', 'dynamic'))
     initial_command: tuple[float, ...] = param([], unit='u', doc='u at the start, one or per channel (empty: 0): '
                                                'the integrator of the dynamic form, the equivalent-control estimate, '
-                                               'or the law\'s own state (its output at s = 0)')
-    u_min: tuple[float, ...] = param([], unit='u', doc='lower command limit, one or per channel (empty: none)')
-    u_max: tuple[float, ...] = param([], unit='u', doc='upper command limit, one or per channel (empty: none)')
+                                               'or the law\'s own state (its output at s = 0)',
+                                               min=-COMMAND_BOUND, max=COMMAND_BOUND)
+    u_min: tuple[float, ...] = param([], unit='u', doc=f'lower command limit, one or per channel (empty: '
+                                     f'-{COMMAND_BOUND:g})', min=-COMMAND_BOUND, max=COMMAND_BOUND)
+    u_max: tuple[float, ...] = param([], unit='u', doc=f'upper command limit, one or per channel (empty: '
+                                     f'{COMMAND_BOUND:g})', min=-COMMAND_BOUND, max=COMMAND_BOUND)
     anti_windup_gain: float = param(0.0, unit='1/s', doc='dynamic form: k_aw of the integrator input '
-                                    'v - k_aw (u_unlimited - u); 0: none (the integrator winds up)', min=0.0)
+                                    'v - k_aw (u_unlimited - u); 0: none (the integrator winds up)',
+                                    min=0.0, max=GAIN_BOUND)
     equivalent_control_time: float = param(0.0, unit='s', doc='direct form: time constant T_f of the '
-                                           'equivalent-control estimate added to u (0: off)', min=0.0)
+                                           'equivalent-control estimate added to u (0: off)', min=0.0, max=TIME_BOUND)
     feedforward: tuple[str, ...] = param([], doc='known drift fed back, per channel: an expression of the outputs, '
                                          't, r and e added to u (empty: none)')
     gain_expressions: tuple[str, ...] = param([], doc='state-dependent gains, evaluated in order every step: '
@@ -167,6 +183,18 @@ class OutputStage:
         Constraint('equivalent_control_time needs form direct',
                    lambda p: p['equivalent_control_time'] == 0 or p['form'] == 'direct'),
     )
+
+
+def _in_range(spec: ParamSpec, value: float) -> bool:
+    """``value`` is finite and within ``spec``'s min and max."""
+    if not math.isfinite(value) or (spec.max is not None and value > spec.max):
+        return False
+    return spec.min is None or value > spec.min or (value == spec.min and not spec.min_exclusive)
+
+
+def _numeric_gains(law: type) -> list[str]:
+    """The gains of ``law`` a gain expression may set (numbers, not choices or switches)."""
+    return [name for name, spec in law.schema.specs.items() if spec.kind in ('double', 'integer')]
 
 
 def _broadcast(values: Sequence[float], n: int) -> tuple[float, ...]:
@@ -248,8 +276,8 @@ class _Channel:
         self.direction = direction
         self.integrator = 0.0  # dynamic form: the command before limits
         self.u_hat = 0.0       # equivalent-control estimate
-        self.lower = -math.inf
-        self.upper = math.inf
+        self.lower = -COMMAND_BOUND
+        self.upper = COMMAND_BOUND
         self.feedforward: Expression | None = None
         self.feedforward_text = ''
         self.gain_rules: list[tuple[str, Expression]] = []
@@ -266,15 +294,25 @@ class Controller:
 
     ``setpoint_problems`` (optional) is the plant's feasibility check,
     ``{output: value} -> [reasons]``; references it refuses are refused by :meth:`check`.
+
+    ``plant_outputs`` (optional) are the plant model's output names. With them, :meth:`check`
+    refuses a tracked output, surface, surface derivative, feedforward or gain expression
+    that names anything else (besides ``t``, ``r``, ``e``, and ``s`` and the gains in a gain
+    expression), with the close matches. Without them the names can only be checked against
+    the outputs of the first state: :meth:`step` then raises :class:`SurfaceError` with the
+    reason on every state until the parameters are corrected (the node reports it once and
+    sends no command), since a value already applied cannot be refused any more.
     """
 
     def __init__(self, algorithm: str, values: Mapping[str, Any] | None = None, dt: float = 1e-3,
-                 setpoint_problems: Callable[[dict[str, float]], list[str]] | None = None):
+                 setpoint_problems: Callable[[dict[str, float]], list[str]] | None = None,
+                 plant_outputs: Sequence[str] | None = None):
         self.algorithm = algorithm
         self.schema = controller_schema(algorithm)
         self._law_type = law_class(algorithm)
         self._dt = dt
         self.setpoint_problems = setpoint_problems
+        self.plant_outputs = None if plant_outputs is None else tuple(plant_outputs)
         self.values: dict[str, Any] = self.schema.defaults()
         self._channels: list[_Channel] = []
         self._names: tuple[str, ...] = ()
@@ -344,11 +382,18 @@ class Controller:
             reasons.append(f'{self.algorithm} needs ds/dt: derivative_source must be measured or differentiator')
         for i in range(n):
             reasons += [label(i) + r for r in self._law_type.schema.validate(self._law_values(values, i))]
-        reasons += check_expressions([*values['surfaces'], *values['feedforward'], *values['surface_derivatives']])
+        outputs = self.plant_outputs
+        if outputs is not None and (missing := missing_outputs(values['tracked_outputs'], outputs)):
+            reasons.append(f'tracked_outputs: {missing}')
+        variables = None if outputs is None else (*outputs, *SURFACE_VARIABLES)
+        reasons += check_expressions([*values['surfaces'], *values['feedforward'], *values['surface_derivatives']],
+                                     variables)
+        gains = list(self._law_type.schema.specs)
         try:
-            rules = _parse_gain_expressions(values['gain_expressions'], list(self._law_type.schema.specs),
+            rules = _parse_gain_expressions(values['gain_expressions'], _numeric_gains(self._law_type),
                                             values['tracked_outputs'])
-            reasons += check_expressions([expr for _, _, expr in rules])
+            reasons += check_expressions([expr for _, _, expr in rules],
+                                         None if variables is None else (*variables, 's', *gains))
         except ExpressionError as exc:
             reasons.append(str(exc))
         if not reasons and self.setpoint_problems is not None:
@@ -371,7 +416,7 @@ class Controller:
         self._output = OUTPUT_SCHEMA.build(OutputStage, v)
         n = self._tracking.channels
         directions = _broadcast(self._tracking.control_direction, n)
-        rules = _parse_gain_expressions(v['gain_expressions'], list(self._law_type.schema.specs), v['tracked_outputs'])
+        rules = _parse_gain_expressions(v['gain_expressions'], _numeric_gains(self._law_type), v['tracked_outputs'])
         old = self._channels
         channels = []
         for i in range(n):
@@ -380,8 +425,8 @@ class Controller:
             ch = old[i] if i < len(old) else _Channel(law, surface, directions[i])
             ch.surface, ch.direction = surface, directions[i]
             law.set_gains(self._law_type.schema.build(self._law_type.Gains, self._law_values(v, i)))
-            ch.lower = _broadcast(v['u_min'], n)[i] if v['u_min'] else -math.inf
-            ch.upper = _broadcast(v['u_max'], n)[i] if v['u_max'] else math.inf
+            ch.lower = _broadcast(v['u_min'], n)[i] if v['u_min'] else -COMMAND_BOUND
+            ch.upper = _broadcast(v['u_max'], n)[i] if v['u_max'] else COMMAND_BOUND
             ch.feedforward_text = v['feedforward'][i] if v['feedforward'] else ''
             ch.derivative_text = v['surface_derivatives'][i] if v['surface_derivatives'] else ''
             settings = DIFFERENTIATOR_SCHEMA.build(DifferentiatorSettings, v)
@@ -418,13 +463,18 @@ class Controller:
         self._names = names
 
     def _update_gains(self, ch: _Channel, env: list[float]) -> None:
+        """Evaluate the channel's gain expressions in order; a value outside the gain's range
+        (e.g. ``lam = 1e308``, or a negative ``u0``) becomes NaN: a fault, not a gain."""
         gains = ch.law.gains
+        specs = self._law_type.schema.specs
         values = [float(getattr(gains, g)) if isinstance(getattr(gains, g), (int, float)) else 0.0
                   for g in self._law_type.schema.specs]
         index = {g: i for i, g in enumerate(self._law_type.schema.specs)}
         updates = {}
         for name, expr in ch.gain_rules:
             value = expr([*env, *values])
+            if not _in_range(specs[name], value):
+                value = math.nan
             values[index[name]] = value
             updates[name] = value
         ch.gain_values = updates
@@ -468,6 +518,9 @@ class Controller:
             v = ch.law.step(ch.direction * s, ch.direction * ds)
             core = ch.integrator if dynamic else v + ch.u_hat
             wanted = core + ff
+            if not math.isfinite(wanted):
+                us.append(math.nan)   # e.g. a law state overflowed: no command, never inf
+                continue
             u = min(ch.upper, max(ch.lower, wanted))
             if dynamic:
                 ch.integrator += dt * (v - k_aw * (wanted - u))

@@ -70,7 +70,7 @@ class DifferentiatorSettings:
 
     differentiator_order: int = param(1, doc='order n: estimates f, f\', ..., f^(n)', min=1, max=MAX_ORDER)
     differentiator_L: float = param(1.0, unit='(f units)/s^(n+1)', doc='Lipschitz constant of f^(n), '
-                                    'i.e. bound of |f^(n+1)|', min=0.0, min_exclusive=True)
+                                    'i.e. bound of |f^(n+1)|', min=0.0, min_exclusive=True, max=1e9)
     differentiator_substeps: int = param(1, doc='Euler sub-steps per sample', min=1, max=1000)
     differentiator_discretisation: str = param('explicit', doc='explicit Euler; taylor (explicit with Taylor '
                                                'terms, Livne & Levant 2014: use for order >= 2); implicit '

@@ -111,7 +111,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hosm_ros.control.law import SampledLaw
+from hosm_ros.control.law import GAIN_BOUND, SampledLaw
 from plant_sim.schema import Constraint, Schema, param
 
 
@@ -156,7 +156,7 @@ class DynamicSlidingMode(SampledLaw):
 
     name = 'dsm'
     Gains = DSMGains
-    schema = Schema.from_dataclass(DSMGains)
+    schema = Schema.from_dataclass(DSMGains, bound=GAIN_BOUND)
     internal_names = ('u',)
     needs_derivative = True
     derivative_required = True   # no fallback on sampled increments: NaN is refused
@@ -254,7 +254,7 @@ class TerminalSurfaceSMC(SampledLaw):
 
     name = 'terminal_smc'
     Gains = TerminalGains
-    schema = Schema.from_dataclass(TerminalGains)
+    schema = Schema.from_dataclass(TerminalGains, bound=GAIN_BOUND)
     internal_names: tuple[str, ...] = ()
     needs_derivative = True
     derivative_required = True   # no fallback on sampled increments: NaN is refused

@@ -92,7 +92,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hosm_ros.control.law import SampledLaw
+from hosm_ros.control.law import GAIN_BOUND, SampledLaw
 from plant_sim.schema import Constraint, Schema, param
 
 SMOOTHING = ('sign', 'sat', 'power', 'sigmoid', 'atan', 'tanh')
@@ -145,7 +145,7 @@ class FirstOrderSMC(SampledLaw):
 
     name = 'smc'
     Gains = FirstOrderGains
-    schema = Schema.from_dataclass(FirstOrderGains)
+    schema = Schema.from_dataclass(FirstOrderGains, bound=GAIN_BOUND)
     internal_names: tuple[str, ...] = ()
     needs_derivative = False
 
@@ -234,7 +234,7 @@ class ReachingLaw(SampledLaw):
 
     name = 'reaching'
     Gains = ReachingGains
-    schema = Schema.from_dataclass(ReachingGains)
+    schema = Schema.from_dataclass(ReachingGains, bound=GAIN_BOUND)
     internal_names: tuple[str, ...] = ()
     needs_derivative = False
 

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hosm_ros.control.law import SampledLaw
+from hosm_ros.control.law import GAIN_BOUND, SampledLaw
 from plant_sim.schema import Constraint, Schema, param
 
 
@@ -61,7 +61,7 @@ class KhanLaw(SampledLaw):
 
     name = 'khan'
     Gains = KhanGains
-    schema = Schema.from_dataclass(KhanGains)
+    schema = Schema.from_dataclass(KhanGains, bound=GAIN_BOUND)
     internal_names = ('u2',)
     needs_derivative = False   # output feedback: y only
 

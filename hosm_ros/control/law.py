@@ -13,6 +13,12 @@ from typing import Any, ClassVar, Protocol
 
 from plant_sim.schema import Schema
 
+#: Largest magnitude of a gain, in the law's own units (V, 1/s, ...): far beyond what any plant
+#: here needs (the spacecraft's torque gains are about 1e4), far below where u overflows. Each
+#: law builds its schema with ``Schema.from_dataclass(Gains, bound=GAIN_BOUND)``, so that every
+#: gain without a bound of its own has this one, stated in its descriptor.
+GAIN_BOUND = 1e6
+
 
 class Law(Protocol):
     """What every control law offers (one channel, scalar gains).

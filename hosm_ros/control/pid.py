@@ -51,7 +51,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hosm_ros.control.law import SampledLaw
+from hosm_ros.control.law import GAIN_BOUND, SampledLaw
 from plant_sim.schema import Constraint, Schema, param
 
 
@@ -94,7 +94,7 @@ class PID(SampledLaw):
 
     name = 'pid'
     Gains = PIDGains
-    schema = Schema.from_dataclass(PIDGains)
+    schema = Schema.from_dataclass(PIDGains, bound=GAIN_BOUND)
     internal_names = ('integral', 'derivative', 'previous_error')
     #: False for the default ``derivative = filtered``; instances with ``derivative = measured``
     #: set their own attribute to True (and fall back to the filtered difference on NaN).

@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hosm_ros.control.law import SampledLaw
+from hosm_ros.control.law import GAIN_BOUND, SampledLaw
 from plant_sim.schema import Constraint, Schema, param
 
 _NAN = math.nan
@@ -157,7 +157,7 @@ class Twisting(_ControlAndLastSample):
 
     name = 'twisting'
     Gains = TwistingGains
-    schema = Schema.from_dataclass(TwistingGains)
+    schema = Schema.from_dataclass(TwistingGains, bound=GAIN_BOUND)
     internal_names = ('u', 'y_prev')
     needs_derivative = True
 
@@ -261,7 +261,7 @@ class SubOptimal(SampledLaw):
 
     name = 'suboptimal'
     Gains = SubOptimalGains
-    schema = Schema.from_dataclass(SubOptimalGains)
+    schema = Schema.from_dataclass(SubOptimalGains, bound=GAIN_BOUND)
     internal_names = ('u', 's_M', 'y_prev', 'direction')
     needs_derivative = False   # the peak detector works on the samples
 
@@ -368,7 +368,7 @@ class PrescribedLaw(_IntegratingLaw):
 
     name = 'prescribed'
     Gains = PrescribedGains
-    schema = Schema.from_dataclass(PrescribedGains)
+    schema = Schema.from_dataclass(PrescribedGains, bound=GAIN_BOUND)
     needs_derivative = True
 
     def step(self, y: float, dy: float = math.nan) -> float:
@@ -434,7 +434,7 @@ class DriftAlgorithm(_IntegratingLaw):
 
     name = 'drift'
     Gains = DriftGains
-    schema = Schema.from_dataclass(DriftGains)
+    schema = Schema.from_dataclass(DriftGains, bound=GAIN_BOUND)
     needs_derivative = False   # the sampled increment is part of the algorithm
 
     def step(self, y: float, dy: float = math.nan) -> float:

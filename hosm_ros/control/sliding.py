@@ -10,7 +10,8 @@ language of :mod:`hosm_ros.control.expressions`. The relative-degree-2 surfaces 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import difflib
+from collections.abc import Iterable, Sequence
 
 from hosm_ros.control.expressions import Expression, free_names
 
@@ -20,6 +21,19 @@ SURFACE_VARIABLES = ('t', 'r', 'e')
 
 class SurfaceError(ValueError):
     """The surface refers to outputs the plant does not have."""
+
+
+def missing_outputs(names: Iterable[str], outputs: Sequence[str]) -> str:
+    """Why ``names`` (outputs a parameter refers to) are refused, or '' when the plant has them
+    all: each missing name with its close matches among ``outputs``."""
+    missing = sorted(set(names) - set(outputs))
+    if not missing:
+        return ''
+    shown = []
+    for name in missing:
+        close = difflib.get_close_matches(name, outputs, n=3)
+        shown.append(f'{name} (did you mean {" or ".join(close)}?)' if close else name)
+    return f'the plant has no output {", ".join(shown)} (it has {", ".join(outputs)})'
 
 
 class Surface:
@@ -36,10 +50,9 @@ class Surface:
     def bind(self, output_names: Sequence[str]) -> None:
         """Compile against a plant's output names (done once per plant)."""
         outputs = tuple(output_names)
-        missing = sorted((self.names | {self.tracked}) - set(outputs))
-        if missing:
-            msg = f'the plant has no output {", ".join(missing)} (it has {", ".join(outputs)})'
-            raise SurfaceError(msg)
+        reason = missing_outputs(self.names | {self.tracked}, outputs)
+        if reason:
+            raise SurfaceError(reason)
         self._compiled = Expression(self.text, (*outputs, *SURFACE_VARIABLES))
         self._bound = outputs
         self._tracked_index = outputs.index(self.tracked)

@@ -107,7 +107,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hosm_ros.control.law import SampledLaw
+from hosm_ros.control.law import GAIN_BOUND, SampledLaw
 from plant_sim.schema import Constraint, Schema, param
 
 FORMS = ('bounded', 'simplified', 'genset')
@@ -194,7 +194,7 @@ class SuperTwistingLaw(SampledLaw):
 
     name = 'super_twisting'
     Gains = SuperTwistingGains
-    schema = Schema.from_dataclass(SuperTwistingGains)
+    schema = Schema.from_dataclass(SuperTwistingGains, bound=GAIN_BOUND)
     internal_names = ('u1', 's_prev', 'u_prev')
     needs_derivative = False   # s only
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from hosm_ros.control import Controller
+from hosm_ros.control.sliding import SurfaceError
 from plant_sim.disturbance import DisturbanceSchedule, disturbance_parameters
 from plant_sim.model import Model
 from plant_sim.schema import SchemaError
@@ -225,3 +226,91 @@ def test_every_law_is_hosted_with_its_schema():
         c = Controller(name, {'tracked_outputs': ['y'], 'surfaces': ['e'], 'surface_derivatives': ['dy']})
         step = c.step(0.0, [0.5, 0.0], ('y', 'dy'))
         assert all(math.isfinite(u) for u in step.u), name
+
+
+# -- names and magnitudes (issue 10, items 4 and 5) --------------------------------------------
+
+MOTOR_OUTPUTS = ('theta', 'omega', 'theta_deg', 'speed_rpm')
+
+
+@pytest.mark.parametrize(('changes', 'why'), [
+    ({'tracked_outputs': ['nosuch']}, 'tracked_outputs: the plant has no output nosuch (it has theta, omega'),
+    ({'tracked_outputs': ['omgea'], 'surfaces': ['e']}, 'no output omgea (did you mean omega?)'),
+    ({'surfaces': ['5*e + nosuch']}, "unknown name 'nosuch' (variables: theta, omega, theta_deg, speed_rpm, t, r, e"),
+    ({'surfaces': ['5*e + omgea']}, "unknown name 'omgea' (did you mean omega?"),
+    ({'feedforward': ['0.1*thet']}, "unknown name 'thet' (did you mean theta"),
+    ({'surface_derivatives': ['dy']}, "unknown name 'dy'"),
+    ({'gain_expressions': ['u0 = 2 + abs(nosuch)']}, "unknown name 'nosuch'"),
+    ({'gain_expressions': ['u0 = 0.5*lamda']}, "unknown name 'lamda' (did you mean lam"),
+])
+def test_names_the_plant_does_not_have_are_refused_when_set(changes, why):
+    c = Controller('khan', plant_outputs=MOTOR_OUTPUTS)
+    reasons = c.check(changes)
+    assert len(reasons) == 1 and why in reasons[0], reasons
+    with pytest.raises(SchemaError):
+        c.configure(changes)
+    assert c.values['tracked_outputs'] == ('theta',) and c.values['surfaces'] == ('5*e + omega',)
+    assert all(math.isfinite(u) for u in c.step(0.0, [1.0, 0.0, 57.3, 0.0], MOTOR_OUTPUTS).u)
+
+
+def test_names_the_plant_has_are_accepted():
+    c = Controller('khan', plant_outputs=MOTOR_OUTPUTS)
+    ok = {'tracked_outputs': ['omega'], 'surfaces': ['e + 0*speed_rpm + 0*t*r'], 'feedforward': ['0.01*omega'],
+          'gain_expressions': ['u0 = 0.2 + 0*abs(s) + 0*theta', 'lam = 2*u0 + 0*k'], 'allow_nonconvergent': True}
+    assert c.check(ok) == []
+    c.configure(ok)
+    assert c.step(0.0, [0.0, 1.0, 0.0, 9.5], MOTOR_OUTPUTS).u == (pytest.approx(-0.4 + 0.01),)
+
+
+def test_without_the_plant_model_a_wrong_name_is_reported_at_the_first_state():
+    c = Controller('khan', {'tracked_outputs': ['theta'], 'surfaces': ['5*e + omgea']})   # accepted: no model
+    with pytest.raises(SurfaceError, match=r'the plant has no output omgea \(did you mean omega\?\)'):
+        c.step(0.0, [0.0, 0.0, 0.0, 0.0], MOTOR_OUTPUTS)
+    c.configure({'surfaces': ['5*e + omega']})           # corrected live: it controls again
+    assert math.isfinite(c.step(0.001, [0.0, 0.0, 0.0, 0.0], MOTOR_OUTPUTS).u[0])
+
+
+@pytest.mark.parametrize(('changes', 'why'), [
+    ({'lam': [1e308]}, 'lam must be <= 1e+06'),
+    ({'u0': [-1e7]}, 'u0 must be > 0'),
+    ({'u0': [float('inf')]}, 'u0 must be finite'),
+    ({'reference': [1e9]}, 'reference must be <= 1e+06'),
+    ({'reference_times': [1e10], 'reference_values': [1.0]}, 'reference_times must be <= 1e+09'),
+    ({'u_min': [-1e300]}, 'u_min must be >= -1e+06'),
+    ({'u_max': [float('nan')]}, 'u_max must be finite'),
+    ({'initial_command': [2e6]}, 'initial_command must be <= 1e+06'),
+    ({'differentiator_L': 1e300}, 'differentiator_L must be <= 1e+09'),
+])
+def test_absurd_magnitudes_are_refused(changes, why):
+    c = Controller('khan')
+    reasons = c.check(changes)
+    assert reasons and why in reasons[0], reasons
+
+
+def test_every_number_a_controller_takes_has_finite_bounds():
+    from hosm_ros.control import LAWS
+    from hosm_ros.control.controller import controller_schema
+    for name in LAWS:
+        for spec in controller_schema(name):
+            if spec.kind in ('double', 'integer', 'double_array'):
+                assert spec.min is not None and spec.max is not None, (name, spec.name)
+                assert math.isfinite(spec.min) and math.isfinite(spec.max) and spec.max <= 1e9, (name, spec.name)
+
+
+def test_a_gain_expression_outside_the_gain_range_gives_no_command():
+    c = Controller('khan', {'tracked_outputs': ['y1'], 'surfaces': ['e'], 'allow_nonconvergent': True,
+                            'gain_expressions': ['lam = 1e12*abs(y1)']})
+    assert math.isnan(c.step(0.0, [1.0, 0.0], NAMES).u[0])               # lam = 1e12 > 1e6
+    assert c.step(0.001, [1e-9, 0.0], NAMES).u[0] == pytest.approx(-1e3)   # lam = 1e3: a command
+    c.configure({'gain_expressions': ['u0 = y1']})
+    assert math.isnan(c.step(0.002, [-1.0, 0.0], NAMES).u[0])            # u0 must be > 0
+
+
+def test_the_command_never_exceeds_the_command_bound():
+    from hosm_ros.control.controller import COMMAND_BOUND
+    c = Controller('khan', {'tracked_outputs': ['y1'], 'surfaces': ['e'], 'feedforward': ['1e12*y1'],
+                            'lam': [1e6], 'u0': [1e5]})
+    for y in (1.0, -1.0, 1e290):
+        u = c.step(0.0, [y, 0.0], NAMES).u[0]
+        assert abs(u) == COMMAND_BOUND
+    assert math.isnan(c.step(0.0, [1e300, 0.0], NAMES).u[0])   # feedforward inf: no command, never inf
