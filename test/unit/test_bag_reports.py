@@ -173,8 +173,9 @@ def test_every_verb_says_why_a_bag_without_a_run_gives_nothing(bags, tmp_path, n
     assert code == 1 and not out, out
     assert err.startswith('error: ') and err.count('\n') == 1, err
     if verb == 'export':
-        reason = {'empty': 'holds no topic: nothing to export', 'before_step_0': 'no message on /controller/status, /plant/state',
-                  }.get(name, 'name the topics with --topics')
+        reasons = {'empty': 'holds no topic: nothing to export',
+                   'before_step_0': 'no message on /controller/status, /plant/state'}
+        reason = reasons.get(name, 'name the topics with --topics')
         assert reason in err
     else:
         assert NOTHING[verb] in err and bag in err
