@@ -10,6 +10,11 @@ from the next state).
 mirrored as read-only ``plant.<name>`` parameters (``hosm launch`` copies the plant node's
 values) and every reference is checked against the plant's feasibility rules: a set point
 the plant cannot hold is refused with the plant's reason.
+
+A controller follows one run (``run_id``; empty: the first plant it sees at step 0) and
+ignores, loudly, the states of any other plant on its topic. Its subscribers are waited for
+before its first answer only, for at most ``start_timeout``: an observer that leaves later
+never holds the loop.
 """
 
 from __future__ import annotations
@@ -18,6 +23,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
+
+import time
 
 from rclpy.clock import Clock, ClockType
 
@@ -28,6 +35,7 @@ from hosm_ros.control.sliding import SurfaceError
 from hosm_ros.nodes.common import (COMMAND_TOPIC, DATA_QOS, STATE_TOPIC, STATUS_TOPIC, SUPERVISED_COMMAND_TOPIC,
                                    HosmNode, run)
 from hosm_ros.nodes.params import SchemaParameters
+from hosm_ros.runs import RunFilter
 from plant_sim.disturbance import DisturbanceSchedule, disturbance_parameters
 from plant_sim import MODELS
 from plant_sim.schema import Schema, param
@@ -44,6 +52,11 @@ class ControllerNodeSettings:
                              choices=('', *MODELS), read_only=True)
     supervised: bool = param(False, doc='a supervisor forwards the commands: publish them on ~/command and '
                              'start in standby until it activates this controller', read_only=True)
+    run_id: str = param('', doc='the run to follow: answer only its plant\'s states (empty: the first plant '
+                        'seen at step 0)', read_only=True)
+    start_timeout: float = param(30.0, unit='s (wall)', doc='wait at most this long for the required '
+                                 'subscribers before the first answer, then answer with a warning (0: wait for ever)',
+                                 min=0.0, max=3600.0)
 
 
 NODE_SCHEMA = Schema.from_dataclass(ControllerNodeSettings)
@@ -76,15 +89,20 @@ class ControllerNode(HosmNode):
         self._waiting: PlantState | None = None
         self.create_timer(0.01, self._answer_waiting, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._failed_reason = ''
+        self._runs = RunFilter(self.settings.run_id, 'plant state')
+        self._created_at = time.monotonic()
+        self._answered = False   # once it has answered, observers never hold it again
         self._advisories: list[str] = []
         self._report_advisories()
         self.get_logger().info(f'{self.settings.algorithm} controller, dt={self.settings.dt:g} s')
 
     def _plant_check(self) -> Any:
-        """The plant model's set-point check, with the model built from ``plant.*``."""
+        """The plant model's set-point check, with the model built from ``plant.*``; also tells
+        the controller the model's output names, so that names are checked when set."""
         if not self.settings.plant_model:
             return None
         model_type, params_type = MODELS[self.settings.plant_model]
+        self.controller.plant_outputs = tuple(model_type.output_names)
         model_schema = Schema.from_dataclass(params_type)
         disturbances = disturbance_parameters(model_type)
         mirrored = Schema([dataclasses.replace(spec, name=f'plant.{spec.name}', read_only=True)
@@ -112,15 +130,30 @@ class ControllerNode(HosmNode):
             self.get_logger().warning(f'advisory: {advisory}')
 
     def _ready(self) -> bool:
+        """Before the first answer: every required subscriber listens, or ``start_timeout`` passed."""
+        if self._answered:
+            return True
         s = self.settings
-        return (self._command_pub.get_subscription_count() >= s.required_subscribers
-                and self._status_pub.get_subscription_count() >= s.required_status_subscribers)
+        commands, statuses = self._command_pub.get_subscription_count(), self._status_pub.get_subscription_count()
+        if commands >= s.required_subscribers and statuses >= s.required_status_subscribers:
+            return True
+        if s.start_timeout and time.monotonic() - self._created_at > s.start_timeout:
+            self.get_logger().warning(
+                f'after {s.start_timeout:g} s (wall) only {commands} of {s.required_subscribers} command '
+                f'subscriber(s) and {statuses} of {s.required_status_subscribers} status subscriber(s) listen; '
+                'answering anyway')
+            return True
+        return False
 
     def _answer_waiting(self) -> None:
         if self._waiting is not None and self._ready():
             self._on_state(self._waiting)
 
     def _on_state(self, msg: PlantState) -> None:
+        if not self._runs.accept(msg.run_id, msg.step):
+            if self._runs.report:
+                self.get_logger().error(f'state {msg.step} of plant {msg.plant!r}: {self._runs.report}')
+            return
         if msg.final or msg.step < self._last_step:
             return
         if msg.step == self._last_step:
@@ -156,8 +189,9 @@ class ControllerNode(HosmNode):
                                     'not sent')
             return None
         self._last_step = msg.step
+        self._answered = True
         # The command first: the plant waits for it; the status only goes to observers.
-        command = ControlCommand(header=msg.header, step=msg.step, controller=self.get_name(),
+        command = ControlCommand(header=msg.header, step=msg.step, controller=self.get_name(), run_id=msg.run_id,
                                  input_names=list(msg.input_names), input=list(result.u))
         self._last_command = command
         self._command_pub.publish(command)
@@ -166,6 +200,7 @@ class ControllerNode(HosmNode):
         status.step = msg.step
         status.controller = self.get_name()
         status.algorithm = self.settings.algorithm
+        status.run_id = msg.run_id
         status.active = self._active
         status.channels = self.controller.tracked_outputs
         status.reference = list(result.reference)
@@ -186,6 +221,11 @@ class ControllerNode(HosmNode):
         over the last period) and the state of that step, then stepped on it again, so that its
         command continues the one in force. Not bumpless: the command it computed in standby.
         """
+        if request.run_id and self._runs.adopted and request.run_id != self._runs.run_id:
+            response.ok = False
+            response.message = f'this controller follows run {self._runs.run_id}, not {request.run_id}'
+            self.get_logger().error(f'set_active from a supervisor of another run ({request.run_id}) refused')
+            return response
         if not request.active:
             self._active = False
             response.ok, response.message = True, 'standby'

@@ -11,6 +11,13 @@ disturbance with named levels (a road surface) takes the level names.
 
 The run ends at ``duration`` or when the model says so (a vehicle that has stopped).
 
+A plant belongs to one run (``run_id``, stamped on every state) and takes commands of that
+run only; foreign commands, a second plant on ``plant/state`` or a second commander on
+``plant/command`` are reported loudly (see ``hosm_ros.runs``). Subscribers are waited for
+before step 0 only, for at most ``start_timeout``; once running nothing an observer does
+(a recorder dying, a viewer leaving) holds the loop. A lockstep run whose awaited command
+does not come within ``stall_timeout`` ends with that reason (exit code 3).
+
 - ``lockstep``: state k is published, and step k is integrated only when the command for
   step k has arrived. Reliable delivery makes a resend unnecessary except for a reader that
   joins late: an unanswered state is published again when a new state subscriber appears, or
@@ -36,6 +43,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from hosm_msgs.msg import ControlCommand, PlantState
 from hosm_ros.nodes.common import CLOCK_TOPIC, COMMAND_TOPIC, DATA_QOS, STATE_TOPIC, HosmNode, run
 from hosm_ros.nodes.params import SchemaParameters
+from hosm_ros.runs import ADVICE, RunFilter, new_run_id
 from hosm_ros.scenario import PLANT_EXECUTABLES
 from plant_sim import MODELS, ModelError, Simulation, SimulationSettings
 from plant_sim.disturbance import DisturbanceSchedule, disturbance_parameters
@@ -55,6 +63,14 @@ class PlantNodeSettings:
     initial_state: tuple[float, ...] = param([], doc='x(0) (empty: the model\'s documented start)', read_only=True)
     resend_period: float = param(5.0, unit='s (wall)', doc='lockstep: publish an unanswered state again after '
                                  'this (or at once when a new subscriber appears)', min=0.0, min_exclusive=True)
+    run_id: str = param('', doc='the run this plant belongs to, stamped on every state; commands of another '
+                        'run are refused (empty: a new unique id)', read_only=True)
+    start_timeout: float = param(30.0, unit='s (wall)', doc='wait at most this long for the required '
+                                 'subscribers before step 0, then start with a warning (0: wait for ever)',
+                                 min=0.0, max=3600.0)
+    stall_timeout: float = param(20.0, unit='s (wall)', doc='lockstep (and realtime before its first command): '
+                                 'end the run when the awaited command has not come for this long (0: never)',
+                                 min=0.0, max=86400.0)
 
 
 NODE_SCHEMA = Schema.from_dataclass(PlantNodeSettings)
@@ -106,6 +122,8 @@ class PlantNode(HosmNode):
         self._names = (list(model.state_names), list(model.output_names), list(model.input_names),
                        list(model.disturbance_names))
         self._params_type = params_type
+        self.run_id = self.settings.run_id or new_run_id(self.get_name())
+        self._runs = RunFilter(self.run_id, 'command')
         self._model_schema = model_schema
         self.dt = sim_settings.dt
 
@@ -121,12 +139,16 @@ class PlantNode(HosmNode):
         self._held_u = self.sim.u
         self._held_step = -1
         self._clock_start: float | None = None
+        self._created_at = self._awaiting_since = time.monotonic()
+        self._ending = ''
+        self._graph_checked_at = 0.0
+        self._graph_reported: set[str] = set()
         if self.settings.mode == 'lockstep':
             self.create_timer(0.02, self._lockstep_tick, clock=steady)
         else:
             self.create_timer(self.dt, self._realtime_tick, clock=steady)
         self.get_logger().info(
-            f'{model.name} plant, {self.settings.mode}, dt={self.dt:g} s, '
+            f'{model.name} plant, {self.settings.mode}, dt={self.dt:g} s, run {self.run_id}, '
             f'waiting for {self.settings.required_subscribers} subscriber(s)')
 
     # -- parameters -------------------------------------------------------------------
@@ -145,11 +167,42 @@ class PlantNode(HosmNode):
 
     # -- stepping ---------------------------------------------------------------------
     def _ready(self) -> bool:
+        """Before step 0: every required subscriber listens, or ``start_timeout`` has passed."""
         s = self.settings
-        return (self._state_pub.get_subscription_count() >= s.required_subscribers
-                and self._clock_pub.get_subscription_count() >= s.required_clock_subscribers)
+        states, clocks = self._state_pub.get_subscription_count(), self._clock_pub.get_subscription_count()
+        if states >= s.required_subscribers and clocks >= s.required_clock_subscribers:
+            return True
+        if s.start_timeout and time.monotonic() - self._created_at > s.start_timeout:
+            self.get_logger().warning(
+                f'after {s.start_timeout:g} s (wall) only {states} of {s.required_subscribers} state subscriber(s) '
+                f'and {clocks} of {s.required_clock_subscribers} /clock subscriber(s) listen; starting anyway '
+                '(whoever joins later misses the start)')
+            return True
+        return False
+
+    def _check_graph(self) -> None:
+        """Once a second: a second plant on plant/state or a second commander on plant/command
+        means another run shares these topics. Say so loudly (once per node)."""
+        now = time.monotonic()
+        if now - self._graph_checked_at < 1.0:
+            return
+        self._graph_checked_at = now
+        for topic, role in ((STATE_TOPIC, 'plant'), (COMMAND_TOPIC, 'commander')):
+            name = self.resolve_topic_name(topic)
+            nodes = [(i.node_namespace.rstrip('/') + '/' + i.node_name)
+                     for i in self.get_publishers_info_by_topic(name)]
+            if len(nodes) <= 1:
+                continue
+            key = f'{role}:{len(nodes)}'
+            if key not in self._graph_reported:
+                self._graph_reported.add(key)
+                what = 'another plant publishes' if role == 'plant' else f'{len(nodes)} nodes publish commands'
+                self.get_logger().error(f'{what} on {name} ({", ".join(sorted(nodes))}): two runs share this '
+                                        f'domain; this plant takes only run {self.run_id}\'s commands: {ADVICE}')
 
     def _is_final(self) -> bool:
+        if self._ending:
+            return True
         d = self.settings.duration
         if d > 0 and self.sim.k * self.dt >= d - 1e-9 * self.dt:
             return True
@@ -171,6 +224,7 @@ class PlantNode(HosmNode):
         msg.step = sim.k
         msg.plant = model.name
         msg.mode = self.settings.mode
+        msg.run_id = self.run_id
         msg.final = self._is_final()
         msg.state_names, msg.output_names, msg.input_names, msg.disturbance_names = self._names
         msg.state, msg.output = _doubles(sim.x), _doubles(sim.measure())
@@ -178,17 +232,18 @@ class PlantNode(HosmNode):
         msg.commands_missed, msg.commands_late, msg.commands_rejected = self.missed, self.late, self.rejected
         self._state_msg = msg
         self._state_pub.publish(msg)
-        self._last_publish = time.monotonic()
+        self._last_publish = self._awaiting_since = time.monotonic()
         self._readers_at_publish = self._state_pub.get_subscription_count()
         if msg.final:
             self._finish()
 
     def _finish(self) -> None:
         wall = time.monotonic() - self._started_at
-        self.get_logger().info(
-            f'run complete: {self.sim.k} steps, t = {self.sim.t:g} s in {wall:.3f} s wall clock '
-            f'({self.sim.k / wall:.0f} steps/s); commands missed {self.missed}, late {self.late}, '
-            f'rejected {self.rejected}')
+        foreign = f', of other runs {self._runs.refused}' if self._runs.refused else ''
+        (self.get_logger().error if self._ending else self.get_logger().info)(
+            f'run {"ended" if self._ending else "complete"}: {self.sim.k} steps, t = {self.sim.t:g} s in '
+            f'{wall:.3f} s wall clock ({self.sim.k / wall:.0f} steps/s); commands missed {self.missed}, '
+            f'late {self.late}, rejected {self.rejected}{foreign}')
         timeout = Duration(seconds=ACK_TIMEOUT)
         for pub in (self._state_pub, self._clock_pub):
             pub.wait_for_all_acked(timeout)
@@ -221,17 +276,35 @@ class PlantNode(HosmNode):
             self._last_publish = time.monotonic()
             self._readers_at_publish = self._state_pub.get_subscription_count()
 
+    def _stalled(self) -> bool:
+        """The awaited command has not come within ``stall_timeout``: end the run, say why."""
+        limit = self.settings.stall_timeout
+        if not limit or time.monotonic() - self._awaiting_since <= limit:
+            return False
+        self._ending = (f'stalled: no command for step {self.sim.k} within {limit:g} s (wall); the run ends '
+                        f'(no controller of run {self.run_id} answers on this domain)')
+        self.get_logger().error(self._ending)
+        self.exit_code = 3
+        self._publish_state()   # the same state again, final: readers and the bag see the end
+        return True
+
     def _lockstep_tick(self) -> None:
         if self._linger():
             return
         if not self.started:
             if self._ready():
                 self._start()
-        else:
+        elif not self._stalled():
             self._resend_unanswered()
+        self._check_graph()
 
     def _on_command(self, msg: ControlCommand) -> None:
         if not self.started or self._finished_at is not None:
+            return
+        if not self._runs.accept(msg.run_id):
+            if self._runs.report:
+                self.get_logger().error(f'command for step {msg.step} from {msg.controller or "?"} refused: '
+                                        f'{self._runs.report}')
             return
         if self.settings.mode == 'realtime':
             if self._clock_start is None:
@@ -265,9 +338,11 @@ class PlantNode(HosmNode):
             if self._ready():
                 self._start()  # state 0; the clock starts with its command
         elif self._clock_start is None:
-            self._resend_unanswered()
+            if not self._stalled():
+                self._resend_unanswered()
         else:
             self._realtime_steps()
+        self._check_graph()
 
 
 def _serve(executable: str, args: list[str] | None) -> int:
