@@ -79,8 +79,11 @@ def test_abs_stop_on_dry_asphalt(runs):
     distance = run.output('distance')[-1]
     p = AbsParams()
     ideal = ideal_stopping_distance(p, 'dry_asphalt', 20.0, v_end=1.0)
-    locked = locked_wheel_stop(p, 'dry_asphalt').distance
-    assert ideal < distance < 1.1 * ideal < locked           # 19.5 m vs 18.6 m ideal, 28.1 m locked
+    locked = locked_wheel_stop(p, 'dry_asphalt')              # simulated full-torque stop: the wheel slides
+    assert ideal < distance < 1.1 * ideal                    # 19.5 m vs 18.6 m at the peak all the way
+    # what ABS is for, measured against the locked-wheel run: 19.5 m vs 28.1 m, 1.8 s vs 2.7 s
+    assert distance < 0.8 * locked.distance
+    assert run.t[-1] < 0.8 * locked.duration
     assert np.all(np.isfinite(slip))
 
 
