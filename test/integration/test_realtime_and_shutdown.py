@@ -74,12 +74,50 @@ def test_a_node_stopped_by_a_signal_exits_cleanly(spawn, sig):
         assert_clean_exit(proc, proc.stop(sig))
 
 
-def test_a_signal_during_start_up_ends_the_node_without_a_traceback(spawn):
-    # 0.3 s in, the node is still importing rclpy and numpy (about 1 s here)
-    proc = spawn([executable('controller')], 'early')
-    time.sleep(0.3)
-    assert 'controller, dt=' not in proc.stderr
-    assert_clean_exit(proc, proc.stop(signal.SIGINT))
+def _catches(pid: int, sig: int) -> bool:
+    """Whether process ``pid`` has a handler of its own for ``sig`` (SigCgt in /proc)."""
+    try:
+        status = Path(f'/proc/{pid}/status').read_text()
+    except OSError:
+        return False
+    mask = next((line.split()[1] for line in status.splitlines() if line.startswith('SigCgt:')), '0')
+    return bool(int(mask, 16) >> (sig - 1) & 1)
+
+
+def _maps(pid: int, library: str) -> bool:
+    """Whether process ``pid`` has loaded a shared object whose path contains ``library``."""
+    try:
+        return library in Path(f'/proc/{pid}/maps').read_text()
+    except OSError:
+        return False
+
+
+#: Milestones of a node's start-up, in order, each observable from outside the process.
+START_UP = {
+    # the entry point's quiet handlers (Python itself catches SIGINT, never SIGTERM)
+    'handlers': lambda proc: _catches(proc.popen.pid, signal.SIGTERM),
+    # importing rclpy: its C extension is mapped, the node does not exist yet
+    'rclpy': lambda proc: _maps(proc.popen.pid, '_rclpy_pybind11'),
+    # up: its start-up line is logged
+    'up': lambda proc: 'controller, dt=' in proc.stderr,
+}
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize('milestone', list(START_UP))
+def test_a_signal_during_start_up_ends_the_node_without_a_traceback(spawn, milestone, sig):
+    """The signal is sent as soon as the milestone is seen (polled every ms): on a fast machine
+    that may be later in the start-up than aimed at, never earlier, and the exit must be clean."""
+    proc = spawn([executable('controller')], f'early-{milestone}')
+    reached = START_UP[milestone]
+    deadline = time.monotonic() + 30
+    while not reached(proc):
+        assert proc.popen.poll() is None, f'the node ended before {milestone}\n{proc.stderr[-3000:]}'
+        assert time.monotonic() < deadline, f'no {milestone} within 30 s\n{proc.stderr[-3000:]}'
+        time.sleep(0.001)
+    sent = time.monotonic()
+    assert_clean_exit(proc, proc.stop(sig, timeout=15))
+    assert time.monotonic() - sent < 15
 
 
 def test_recorder_alone_finalises_its_bag_on_sigterm(spawn, tmp_path):
