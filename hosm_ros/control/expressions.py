@@ -24,7 +24,8 @@ Bounded by construction, so that no formula can hang the controller that evaluat
   operations (about 0.1 ms, see ``test_expressions``);
 - a new expression is evaluated once per :data:`SAMPLE_VALUES` entry (every variable at
   that value) when it is parsed: one that takes longer than :data:`EVALUATION_BUDGET` at
-  every sample, or a constant one with a non-finite value, is refused with the reason.
+  every sample is refused, and so is one with a part without variables that has no finite
+  value (``9**9**9 + omega`` would be NaN for every omega).
 """
 
 from __future__ import annotations
@@ -129,6 +130,7 @@ class Expression:
         self._limit(tree.body)
         self._root = self._compile(tree.body, 0)
         self.constant = not self.used
+        self._check_constants(tree.body)
         self._try_samples()
 
     def __call__(self, values: Env) -> float:
@@ -166,18 +168,37 @@ class Expression:
                 raise self._fail(node, f'the number {_short(node.value)} is beyond +-{MAX_LITERAL:g}')
             nodes.extend((child, powers) for child in ast.iter_child_nodes(node))
 
+    def _check_constants(self, root: ast.AST) -> None:
+        """Refuse a part without variables that has no finite value (``9**9**9 + omega``):
+        it would make every value of the formula NaN. Each largest such part is evaluated once."""
+        nodes = [root]
+        while nodes:
+            node = nodes.pop()
+            if not any(isinstance(n, ast.Name) and n.id in self._index for n in ast.walk(node)):
+                value = self._evaluate(self._compile(node, 0))
+                if not math.isfinite(value):
+                    part = '' if node is root else f' {_short(ast.unparse(node), 60)}'
+                    raise ExpressionError(f'{_short(self.text, 80)}:{part} gives a non-finite value ({value})')
+                continue
+            children = node.args if isinstance(node, ast.Call) else ast.iter_child_nodes(node)
+            nodes.extend(n for n in children if isinstance(n, ast.expr))
+
+    @staticmethod
+    def _evaluate(root: Node) -> float:
+        try:
+            return float(root([]))
+        except (ArithmeticError, ValueError, TypeError):
+            return math.nan
+
     def _try_samples(self) -> None:
         """Evaluate at every :data:`SAMPLE_VALUES` point; refuse a formula that is too slow
-        at all of them (the fastest decides: a loaded machine only slows some) or constant
-        and non-finite."""
+        at all of them (the fastest decides: a loaded machine only slows some)."""
         fastest = math.inf
         for sample in SAMPLE_VALUES:
             env = [sample] * len(self.variables)
             start = time.perf_counter()
-            value = self(env)
+            self(env)
             fastest = min(fastest, time.perf_counter() - start)
-            if self.constant and not math.isfinite(value):
-                raise ExpressionError(f'{_short(self.text, 80)}: gives a non-finite value ({value})')
         if fastest > EVALUATION_BUDGET:
             msg = (f'{_short(self.text, 80)}: takes {fastest * 1e3:.1f} ms to evaluate '
                    f'(at most {EVALUATION_BUDGET * 1e3:g} ms)')

@@ -72,6 +72,7 @@ def test_evaluation_is_float_only():
 @pytest.mark.parametrize('text', [
     'floor(9)**floor(9)**floor(9)',      # the tracker's hang: exact integers with 370 million digits
     '9**9**9', '10**400', 'ceil(99.5)**ceil(99.5)**2', 'exp(exp(exp(9)))',
+    '9**9**9 + x', 'x if x > 0 else 1/0', 'min(x, log(0))',      # a constant part without a finite value
 ])
 def test_huge_constant_powers_are_refused_at_once(text):
     start = time.perf_counter()
