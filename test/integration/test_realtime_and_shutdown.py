@@ -120,16 +120,36 @@ def test_a_signal_during_start_up_ends_the_node_without_a_traceback(spawn, miles
     assert time.monotonic() - sent < 15
 
 
-def test_recorder_alone_finalises_its_bag_on_sigterm(spawn, tmp_path):
-    bag = tmp_path / 'idle'
-    rec = spawn([executable('recorder'), '--ros-args', '-p', f'output:={bag}'], 'recorder')
-    deadline = time.monotonic() + 20
-    while not bag.exists():
-        assert time.monotonic() < deadline and rec.popen.poll() is None, rec.stderr
-        time.sleep(0.05)
+def test_recorder_alone_finalises_its_bag_on_sigterm(spawn, probe, tmp_path):
+    """Known messages from the test's node, acknowledged by the recorder's reader, then SIGTERM:
+    the bag is finalised and holds exactly those messages, for rosbags and for the mcap library."""
+    from mcap.reader import make_reader
+    from rclpy.duration import Duration
+    from std_msgs.msg import String
+
+    from hosm_ros.nodes.common import DATA_QOS
+    topic, words = '/hosm_test/words', [f'word {i}' for i in range(50)]
+    pub = probe.node.create_publisher(String, topic, DATA_QOS)
+    bag = tmp_path / 'alone'
+    rec = spawn([executable('recorder'), '--ros-args', '-p', f'output:={bag}', '-p', f'topics:=[{topic}]'],
+                'recorder')
+    probe.spin_until(lambda: pub.get_subscription_count() > 0 or rec.popen.poll() is not None, 30,
+                     f'the recorder to subscribe to {topic}')
+    assert rec.popen.poll() is None, rec.stderr[-3000:]
+    for word in words:
+        pub.publish(String(data=word))
+    assert pub.wait_for_all_acked(Duration(seconds=20)), 'the recorder acknowledged every message'
     assert_clean_exit(rec, rec.stop(signal.SIGTERM))
+    assert (bag / 'metadata.yaml').is_file() and not list(bag.glob('.*')), 'finalised: no split in progress'
+    assert f'closed: {len(words)} messages on 1 topics' in rec.stderr
     with AnyReader([bag]) as reader:
-        assert reader.message_count >= 0
+        assert reader.message_count == len(words) and [c.topic for c in reader.connections] == [topic]
+        assert [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()] == words
+    files = list(bag.glob('*.mcap'))
+    assert len(files) == 1
+    with files[0].open('rb') as f:
+        seen = [(channel.topic, schema.name) for schema, channel, _ in make_reader(f).iter_messages()]
+    assert seen == [(topic, 'std_msgs/msg/String')] * len(words)
 
 
 @pytest.mark.parametrize(('output', 'reason'), [
