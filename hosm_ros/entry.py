@@ -9,12 +9,24 @@ real ``main`` and hands over to it (which installs its own handlers for a clean 
 from __future__ import annotations
 
 import importlib
+import os
 import signal
+import sys
 from collections.abc import Callable
 
 
 def _stop_quietly(signum: int, frame: object) -> None:
-    raise SystemExit(0)   # stopped on request before the node existed: nothing to clean up
+    """Stopped on request before the node existed: nothing to clean up, so end at once.
+
+    ``os._exit``, not an exception: one raised here could surface in a destructor or a
+    callback of the import under way, which Python reports with a traceback.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001  (a flush cut by this very signal: its bytes are lost, not a reason to stay)
+            pass
+    os._exit(0)
 
 
 def _lazy(target: str) -> Callable[[], int]:

@@ -10,10 +10,40 @@ The verbs and their argument order follow the ros2 CLI, so habits carry over::
 
 from __future__ import annotations
 
-import argparse
+import os
+import signal
 import sys
 
-from hosm_ros.environment import ensure_ament_prefix
+
+def _stop_before_start(signum: int, frame: object) -> None:
+    """A stop requested while ``hosm`` is still importing or parsing: end at once, quietly.
+
+    Nothing has been started yet: ``hosm launch`` replaces this handler with its own before
+    it starts anything. ``os.write`` and ``os._exit``: a print could be the one this signal
+    cut, and an exception raised here could surface in a destructor as a traceback.
+    """
+    try:
+        sys.stdout.flush()
+    except Exception:  # noqa: BLE001  (the flush this very signal cut: its bytes are lost)
+        pass
+    if sys.argv[1:2] == ['launch']:
+        os.write(1, b'hosm launch: stopped before the run started; no bag was written\n')
+    os._exit(128 + signum)
+
+
+# First of all: a Ctrl-C or SIGTERM during the imports below ends hosm without a traceback.
+for _signal in (signal.SIGINT, signal.SIGTERM):
+    signal.signal(_signal, _stop_before_start)
+
+import argparse  # noqa: E402  (after the handlers: importing takes a moment)
+
+from hosm_ros.environment import ensure_ament_prefix  # noqa: E402
+
+
+def _ordinary_signals() -> None:
+    """Verbs other than launch stop as Python programs do: KeyboardInterrupt, SIGTERM ends."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,6 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     ensure_ament_prefix()
     argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] != ['launch']:
+        _ordinary_signals()
     if argv[:1] == ['run']:  # everything after the executable belongs to it
         from hosm_ros.cli.run import run_executable
         return run_executable(argv[1:])

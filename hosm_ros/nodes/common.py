@@ -61,21 +61,27 @@ def make_executor() -> Executor:
 
 
 def run(factory: Callable[[], HosmNode], args: Sequence[str] | None = None) -> int:
-    """Create the node with ``factory`` and spin it until it finishes or a signal arrives."""
-    ensure_ament_prefix()
-    rclpy.init(args=list(sys.argv if args is None else args),
-               signal_handler_options=SignalHandlerOptions.NO)
+    """Create the node with ``factory`` and spin it until it finishes or a signal arrives.
+
+    The stop handlers come first: a signal during ``rclpy.init`` or the factory only asks to
+    stop, the node is then destroyed before it spins (the recorder closes its empty bag).
+    A signal before the factory skips it: nothing of the run exists yet.
+    """
     stop = {'requested': False}
 
     def request_stop(signum: int, frame: object) -> None:
         stop['requested'] = True
 
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    ensure_ament_prefix()
+    rclpy.init(args=list(sys.argv if args is None else args),
+               signal_handler_options=SignalHandlerOptions.NO)
     node: HosmNode | None = None
     executor = make_executor()
     code = 0
     try:
-        node = factory()
+        if not stop['requested']:
+            node = factory()
     except (ValueError, OSError, ParameterException) as exc:
         # A configuration error (bad parameter, unusable bag path): say what, no traceback.
         print(f'[{os.path.basename(sys.argv[0])}] error: {exc}', file=sys.stderr)
