@@ -214,6 +214,8 @@ class AntilockBrake(Model):
     state_names = ('x1', 'x2', 'x3', 'distance')
     input_names = ('brake_torque',)
     output_names = ('slip', 'speed', 'wheel_speed', 'brake_torque', 'distance')
+    input_units = ('N m',)
+    output_units = ('1', 'm/s', 'm/s', 'N m', 'm')
     disturbance_names = ('road',)
     disturbance_levels = {'road': ROAD_NAMES}
 

@@ -125,6 +125,8 @@ class Genset(Model):
     state_names = ('x1', 'x2')
     input_names = ('duty_deviation',)
     output_names = ('speed_deviation', 'speed')
+    input_units = ('1',)                      # a deviation of the duty cycle, a fraction
+    output_units = ('rpm', 'rpm')
     disturbance_names = ('load',)
 
     def __init__(self, params: GensetParams | None = None):
@@ -414,6 +416,8 @@ class ICEngine(Model):
     state_names = ('N', 'Pm')
     input_names = ('throttle_flow',)
     output_names = ('N', 'Pm', 'speed_rpm')
+    input_units = ('g/s',)                    # ('deg',) with input_mode = 'angle'
+    output_units = ('rad/s', 'bar', 'rpm')
     disturbance_names = ('load_torque', 'appliance_power')
 
     def __init__(self, params: ICEngineParams | None = None):
@@ -421,6 +425,7 @@ class ICEngine(Model):
         self._angle_input = self.params.input_mode == 'angle'
         if self._angle_input:
             self.input_names = ('throttle_angle',)
+            self.input_units = ('deg',)
         self._c = _constants(self.params)
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:

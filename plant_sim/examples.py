@@ -162,6 +162,8 @@ class DoubleIntegrator(_Example):
     state_names = ('y', 'dy')
     input_names = ('u',)
     output_names = ('y', 'dy')
+    input_units = ('1',)                      # a normalised plant: no physical units
+    output_units = ('1', '1')
     start = (1.0, 0.0)
     limit = 'u_max'
     disturbance_names = ('force',)
@@ -226,6 +228,8 @@ class LevantTest(_Example):
     state_names = ('s', 'ds', 'f')
     input_names = ('u',)
     output_names = ('s', 'ds', 'f')
+    input_units = ('1',)                      # a normalised plant: no physical units
+    output_units = ('1', '1', '1')
     start = (0.0, 5.0, 0.0)
     limit = 'u_max'
 
@@ -287,6 +291,8 @@ class UnderwaterVehicle(_Example):
     state_names = ('x', 'dx')
     input_names = ('force',)
     output_names = ('x', 'dx')
+    input_units = ('N',)
+    output_units = ('m', 'm/s')
     start = (0.5, 0.0)
     limit = 'force_max'
 
@@ -371,6 +377,8 @@ class JetAircraft(_Example):
     state_names = ('x', 'w')
     input_names = ('torque',)
     output_names = ('x', 'w', 'theta')
+    input_units = ('N m',)
+    output_units = ('1', 'rad/s', 'rad')       # x = tan(theta/2) is a number
     start = (1.6, 0.0)
     limit = 'torque_max'
 
@@ -512,6 +520,9 @@ class TunnelDiode(_Example):
     state_names = ('x1', 'x2')
     input_names = ('voltage',)
     output_names = ('x1', 'x2')
+    input_units = ('V',)
+    output_units = ('V', 'mA')
+    time_unit = 'ns'
     start = (0.5, 0.0)
     limit = 'voltage_limit'
 
@@ -649,6 +660,8 @@ class Spacecraft(_Example):
     state_names = ('w1', 'w2', 'w3')
     input_names = ('u1', 'u2', 'u3')
     output_names = ('w1', 'w2', 'w3')
+    input_units = ('N m', 'N m', 'N m')
+    output_units = ('rad/s', 'rad/s', 'rad/s')
     start = (0.4, 0.5, 0.6)
     limit = 'torque_max'
 
@@ -710,6 +723,8 @@ class TwoInput(_Example):
     state_names = ('x1', 'x2')
     input_names = ('u1', 'u2')
     output_names = ('x1', 'x2')
+    input_units = ('1', '1')                  # a normalised plant: no physical units
+    output_units = ('1', '1')
     start = (0.5, -0.5)
     limit = 'u_max'
 

@@ -32,12 +32,20 @@ class Model(abc.ABC):
         Short identifier used in messages and bags (``"motor"``).
     state_names, input_names, output_names, disturbance_names
         Names of the entries of ``x``, ``u``, ``y`` and ``d``, in order.
+    input_units, output_units
+        The unit of each input and output, in the order of the names (``'V'``, ``'cm^3/s'``;
+        ``'1'`` for a dimensionless signal), for axes, tables and exports.
+    time_unit
+        The unit of the model's time (``'s'``; the tunnel diode runs in ``'ns'``).
     """
 
     name: str
     state_names: tuple[str, ...]
     input_names: tuple[str, ...]
     output_names: tuple[str, ...]
+    input_units: tuple[str, ...]
+    output_units: tuple[str, ...]
+    time_unit: str = 's'
     disturbance_names: tuple[str, ...] = ()
     #: Disturbances that take one of a few named levels (a road surface): ``d`` holds the
     #: index of the level in this tuple; plant nodes take the level names as parameters.

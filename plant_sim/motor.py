@@ -64,6 +64,8 @@ class DCMotor(Model):
     state_names = ('theta', 'omega', 'current')
     input_names = ('voltage',)
     output_names = ('theta', 'omega', 'theta_deg', 'speed_rpm')
+    input_units = ('V',)
+    output_units = ('V', 'V', 'deg', 'rpm')    # theta: potentiometer volts, omega: tachometer volts
     disturbance_names = ('load_torque',)
 
     def __init__(self, params: MotorParams | None = None):
@@ -119,6 +121,8 @@ class PhysicalMotor(Model):
     state_names = ('theta', 'omega', 'current')
     input_names = ('voltage',)
     output_names = ('theta', 'omega', 'theta_deg', 'speed_rpm')
+    input_units = ('V',)
+    output_units = ('rad', 'rad/s', 'deg', 'rpm')
     disturbance_names = ('load_torque',)
 
     def __init__(self, params: PhysicalMotorParams | None = None):

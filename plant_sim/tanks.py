@@ -322,6 +322,8 @@ class TanksBenchmark(_TwinTanks):
     state_names = ('h1', 'h2')
     input_names = ('q1', 'q2')
     output_names = ('h1', 'h2')
+    input_units = ('1', '1')                  # Chang's benchmark is dimensionless
+    output_units = ('1', '1')
 
     def __init__(self, params: BenchmarkTanksParams | None = None):
         self.params = p = params or BenchmarkTanksParams()
@@ -434,6 +436,8 @@ class TanksRig(_TwinTanks):
     state_names = ('h1', 'h2')
     input_names = ('q1', 'q2')
     output_names = ('h1', 'h2', 'h1_digits', 'h2_digits')
+    input_units = ('cm^3/s', 'cm^3/s')        # ('digits', 'digits') with input_units = 'digits'
+    output_units = ('cm', 'cm', 'digits', 'digits')
     disturbance_names = ('leak1', 'leak2')
 
     def __init__(self, params: RigTanksParams | None = None):
@@ -442,6 +446,7 @@ class TanksRig(_TwinTanks):
         self._pumps = (_Pump(p.pump1_gain, p.pump1_deadzone, PUMP1_TABLE_LPM, p.pump_curve, flow_input),
                        _Pump(p.pump2_gain, p.pump2_deadzone, PUMP2_TABLE_LPM, p.pump_curve, flow_input))
         self.input_names = ('q1', 'q2') if flow_input else ('q1_digits', 'q2_digits')
+        self.input_units = ('cm^3/s', 'cm^3/s') if flow_input else ('digits', 'digits')
         if p.pump_lag:
             self.state_names = ('h1', 'h2', 'pump1_flow', 'pump1_flow_rate', 'pump2_flow', 'pump2_flow_rate')
         self._lag = p.pump_lag
