@@ -4,6 +4,17 @@ The functions take sampled signals (the control loop's own samples, held between
 need no ROS; :func:`segments` cuts a recorded :class:`~hosm_ros.bag.run_data.Run` into the
 stretches they apply to.
 
+What a segment starts with decides which figures it has (``Metrics.kind``):
+
+- ``set point``: the reference steps (or the run starts): the step-response figures (rise,
+  settling, overshoot, sup |s| after convergence) and the error integrals;
+- ``switch``: a controller takes over with the set point unchanged, usually an output at
+  rest: there is no step to respond to (an overshoot in % of a step of nearly zero would be
+  noise divided by noise), so the segment gets the figures of a takeover instead: the
+  ``bump`` (jump of ``u`` at the first step of the new controller), the error integrals,
+  chattering, and sup |s| over the whole segment;
+- ``ramp``: the reference moves on every sample: the error integrals and chattering.
+
 Definitions (``e = y - r``, ``Delta = r - y(t0)`` the size of the step, integrals as sums
 over samples times the sample time, as the signals are held):
 
@@ -15,7 +26,9 @@ over samples times the sample time, as the signals are held):
 - control energy: ``sum u^2 dt``;
 - chattering: total variation of ``u`` per second, and the share of the power of ``u``
   (mean removed) above ``hf_cutoff`` Hz;
-- sup |s| after convergence: the largest ``|s|`` once settled;
+- sup |s| after convergence: the largest ``|s|`` once settled (a switch segment: over all of it);
+- bump (switch segments): ``|u(k0) - u(k0 - 1)|``, the new controller's first command against
+  the command that drove the plant in the step before;
 - saturated samples: steps where the applied input differs from the commanded one.
 """
 
@@ -52,6 +65,8 @@ class Metrics:
     sup_s_after_convergence: float
     saturated_samples: int
     channel: str = ''
+    kind: str = 'set point'       # what the segment starts with: set point | switch | ramp
+    bump: float = NAN
 
     def as_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -105,12 +120,15 @@ def high_frequency_fraction(u: np.ndarray, dt: float, cutoff: float) -> float:
 def segment_metrics(t: np.ndarray, y: np.ndarray, r: float | np.ndarray, u: np.ndarray, s: np.ndarray, dt: float,
                     y0: float | None = None, applied: np.ndarray | None = None,
                     controller: str = '', algorithm: str = '', band: float = 0.02,
-                    tail: float = 0.1, hf_cutoff: float = 50.0, channel: str = '') -> Metrics:
+                    tail: float = 0.1, hf_cutoff: float = 50.0, channel: str = '',
+                    switch: bool = False, u_before: float | None = None) -> Metrics:
     """Metrics of one segment; ``y`` the tracked output, ``y0`` its value before the step.
 
     ``r`` is the set point, or the reference at every sample of a ramp: then the error
     integrals follow the ramp and the step-response figures (rise, settling, overshoot, and
-    with them sup|s| after convergence) are not defined.
+    with them sup|s| after convergence) are not defined. ``switch``: the segment starts at a
+    takeover with the set point unchanged: no step-response figures, sup |s| over the whole
+    segment, and the bump ``|u[0] - u_before|``.
     """
     y0 = float(y[0] if y0 is None else y0)
     ramp = np.ndim(r) > 0
@@ -118,21 +136,33 @@ def segment_metrics(t: np.ndarray, y: np.ndarray, r: float | np.ndarray, u: np.n
     r = float(np.asarray(r)[-1]) if ramp else float(r)
     tau = t - t[0]
     duration = len(t) * dt
-    settle = NAN if ramp else settling_time(t, y, y0, r, band)
+    step = not ramp and not switch
+    settle = settling_time(t, y, y0, r, band) if step else NAN
     n_tail = max(1, int(round(tail * len(t))))
-    settled = np.nonzero(tau >= settle)[0] if math.isfinite(settle) else np.array([], dtype=int)
+    if switch:
+        settled = np.arange(len(t))
+    else:
+        settled = np.nonzero(tau >= settle)[0] if math.isfinite(settle) else np.array([], dtype=int)
     saturated = 0
     if applied is not None:
         saturated = int(np.sum(np.abs(applied - u) > 1e-12 * np.maximum(1.0, np.abs(u))))
     return Metrics(
         controller=controller, algorithm=algorithm, start=float(t[0]), end=float(t[-1]), reference=float(r),
-        step_size=float(r - y0), rise_time=NAN if ramp else rise_time(t, y, y0, r), settling_time=settle,
-        overshoot_percent=NAN if ramp else overshoot_percent(y, y0, r), steady_state_error=float(np.mean(e[-n_tail:])),
+        step_size=float(r - y0) if step else NAN, rise_time=rise_time(t, y, y0, r) if step else NAN,
+        settling_time=settle, overshoot_percent=overshoot_percent(y, y0, r) if step else NAN,
+        steady_state_error=float(np.mean(e[-n_tail:])),
         iae=float(np.sum(np.abs(e)) * dt), ise=float(np.sum(e * e) * dt), itae=float(np.sum(tau * np.abs(e)) * dt),
         control_energy=float(np.sum(u * u) * dt), chattering_tv_per_s=total_variation_per_second(u, duration),
         chattering_hf_fraction=high_frequency_fraction(u, dt, hf_cutoff),
         sup_s_after_convergence=float(np.max(np.abs(s[settled]))) if len(settled) else NAN,
-        saturated_samples=saturated, channel=channel)
+        saturated_samples=saturated, channel=channel, kind='ramp' if ramp else 'switch' if switch else 'set point',
+        bump=float(abs(u[0] - u_before)) if switch and u_before is not None else NAN)
+
+
+def starts_at_switch(c, start: int) -> bool:
+    """Whether the segment of ``c`` (a ControllerTrace) from sample ``start`` begins at a takeover
+    with the set point unchanged (in standby the sample before, tracking the same reference)."""
+    return start > 0 and not bool(c.active[start - 1]) and bool(np.all(c.reference[start] == c.reference[start - 1]))
 
 
 def segments(run: Run, band: float = 0.02, hf_cutoff: float = 50.0) -> list[Metrics]:
@@ -151,18 +181,23 @@ def segments(run: Run, band: float = 0.02, hf_cutoff: float = 50.0) -> list[Metr
                 rows = [row_of_step.get(int(k) + 1) for k in c.step[sl]]
                 if any(j is None for j in rows):
                     rows = None
+            # a takeover from another controller; the start of the run (no command before) is a step
+            before = run.commands.get(int(c.step[start]) - 1)
+            switch = not c.is_ramp(sl) and starts_at_switch(c, start) and before is not None
             for i in range(n):
                 y = c.error[sl, i] + c.reference[sl, i]
                 y0 = float(c.error[start - 1, i] + c.reference[start - 1, i]) if start > 0 else float(y[0])
                 r = c.reference[sl, i] if c.is_ramp(sl) else float(c.reference[start, i])
                 applied = plant.applied[rows, i] if rows is not None and i < plant.applied.shape[1] else None
+                u_before = float(before[i]) if before is not None and i < len(before) else None
                 out.append(segment_metrics(c.t[sl], y, r, c.command[sl, i], c.s[sl, i], dt, y0, applied, name,
                                            c.algorithm, band, hf_cutoff=hf_cutoff,
-                                           channel=c.channel_label(i) if n > 1 else ''))
+                                           channel=c.channel_label(i) if n > 1 else '', switch=switch,
+                                           u_before=u_before))
     return sorted(out, key=lambda m: (m.start, m.controller, m.channel))
 
 
-COLUMNS = [('rise_time', 'rise [s]'), ('settling_time', 'settle [s]'), ('overshoot_percent', 'overshoot [%]'),
+COLUMNS = [('bump', 'bump |du|'), ('rise_time', 'rise [s]'), ('settling_time', 'settle [s]'), ('overshoot_percent', 'overshoot [%]'),
            ('steady_state_error', 'ss error'), ('iae', 'IAE'), ('ise', 'ISE'), ('itae', 'ITAE'),
            ('control_energy', 'u^2 dt'), ('chattering_tv_per_s', 'TV(u)/s'),
            ('chattering_hf_fraction', 'HF share'), ('sup_s_after_convergence', 'sup|s|'),
@@ -170,14 +205,17 @@ COLUMNS = [('rise_time', 'rise [s]'), ('settling_time', 'settle [s]'), ('oversho
 
 
 def format_table(rows: list[Metrics], title: str = '') -> str:
-    head = f'{"segment":<34}' + ''.join(f'{label:>14}' for _, label in COLUMNS)
+    head = f'{"segment":<34}{"starts at":>11}' + ''.join(f'{label:>14}' for _, label in COLUMNS)
     lines = [title] if title else []
     lines.append(head)
     for m in rows:
         channel = f'[{m.channel}]' if m.channel else ''
         name = f'{m.controller}{channel} {m.start:.3f}-{m.end:.3f}s r={m.reference:.4g}'
         cells = ''.join(f'{fmt(getattr(m, key)):>14}' for key, _ in COLUMNS)
-        lines.append(f'{name:<34}{cells}')
+        lines.append(f'{name:<34}{m.kind:>11}{cells}')
+    if any(m.kind == 'switch' for m in rows):
+        lines.append('a segment that starts at a switch has no step to respond to: bump, error integrals, '
+                     'chattering and sup|s| over the segment instead of rise, settling and overshoot')
     return '\n'.join(lines)
 
 

@@ -1,4 +1,12 @@
-"""Read the suite's bags (or any rosbag2 bag) with rosbags, decoding from embedded definitions."""
+"""Read the suite's bags (or any rosbag2 bag), decoding from the definitions they embed.
+
+A bag is a rosbag2 folder (metadata.yaml and its storage files) or a single MCAP file, as
+``ros2 bag info`` takes either. MCAP storage is read with the ``mcap`` library's indexed
+reader, which opens only the chunks that hold the topics asked for (so listing three
+supervisor events does not decompress the whole run), and decoded with a rosbags typestore
+built from the schemas the file embeds; sqlite3 storage is read with rosbags. Everything
+that reads messages out of a bag goes through :func:`messages`.
+"""
 
 from __future__ import annotations
 
@@ -8,12 +16,19 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.rosbag2 import Reader, ReaderError
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+from rosbags.typesys.base import TypesysError
+from rosbags.typesys.store import Typestore
 
-from hosm_ros.bag.repair import MAGIC as MCAP_MAGIC
 from hosm_ros.bag.writer import BagError
+
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+#: What separates a type's definition from those of its dependencies in a ros2msg schema.
+DEFINITION_SEPARATOR = '=' * 80 + '\n'
 
 
 @dataclass(frozen=True)
@@ -43,8 +58,11 @@ class BagInfo:
 
 
 def info(path: str | Path) -> BagInfo:
-    """What ``ros2 bag info`` tells about a bag (metadata.yaml, checked against the storage)."""
+    """What ``ros2 bag info`` tells about a bag folder (metadata.yaml, checked against the
+    storage) or an MCAP file (its summary section): nothing here reads a message."""
     path = Path(path)
+    if path.is_file() and path.suffix == '.mcap':
+        return _mcap_file_info(path)
     _check_folder(path)
     try:
         meta = yaml.safe_load((path / 'metadata.yaml').read_text(encoding='utf-8'))
@@ -75,7 +93,8 @@ def _check_folder(path: Path) -> None:
         msg = f'no bag at {path}'
         raise BagError(msg)
     if not path.is_dir():
-        msg = f'{path} is not a bag: a bag is the folder that holds metadata.yaml and the storage files'
+        msg = (f'{path} is not a bag: a bag is the folder that holds metadata.yaml and the storage files, '
+               f'or an .mcap file')
         raise BagError(msg)
     if not (path / 'metadata.yaml').exists():
         msg = (f'{path} has no metadata.yaml: its recorder stopped before closing it. '
@@ -101,6 +120,11 @@ def _check_storage_files(path: Path, meta: dict) -> None:
             raise BagError(msg)
 
 
+def _starts_as_mcap(file: Path) -> bool:
+    with file.open('rb') as f:
+        return f.read(len(MCAP_MAGIC)) == MCAP_MAGIC
+
+
 def _ends_as_mcap(file: Path) -> bool:
     size = file.stat().st_size
     if size < 2 * len(MCAP_MAGIC):
@@ -110,11 +134,143 @@ def _ends_as_mcap(file: Path) -> bool:
         return f.read() == MCAP_MAGIC
 
 
+def _mcap_file_info(file: Path) -> BagInfo:
+    """A bag of one MCAP file, from its summary section (statistics, channels, schemas).
+
+    The run's custom data comes from the rosbag2 metadata the file embeds, or else from the
+    metadata.yaml of the bag folder the file belongs to.
+    """
+    if not _starts_as_mcap(file):
+        msg = f'{file} is not a bag: it does not start as an MCAP file does (no MCAP magic)'
+        raise BagError(msg)
+    if not _ends_as_mcap(file):
+        msg = (f'{file} is cut short (no MCAP footer): recover its complete records with: '
+               f'hosm bag reindex {file.parent if (file.parent / "metadata.yaml").exists() else file}')
+        raise BagError(msg)
+    try:
+        with file.open('rb') as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            embedded = next((m.metadata.get('serialized_metadata', '') for m in reader.iter_metadata()
+                             if m.name == 'rosbag2'), '')
+    except (McapError, OSError, ValueError, KeyError) as exc:
+        msg = f'cannot read bag {file}: {exc}'
+        raise BagError(msg) from exc
+    if summary is None or summary.statistics is None:
+        msg = f'{file} has no MCAP summary: recover its records with: hosm bag reindex {file}'
+        raise BagError(msg)
+    stats = summary.statistics
+    counts: dict[tuple[str, str], int] = {}
+    formats: dict[tuple[str, str], str] = {}
+    for cid, channel in summary.channels.items():
+        schema = summary.schemas.get(channel.schema_id)
+        key = (channel.topic, schema.name if schema else '')
+        counts[key] = counts.get(key, 0) + stats.channel_message_counts.get(cid, 0)
+        formats[key] = channel.message_encoding
+    meta = _yaml_mapping(embedded)
+    custom = meta.get('custom_data') or _folder_custom_data(file)
+    count = stats.message_count
+    return BagInfo(file, (file.name,), file.stat().st_size, 'mcap', str(meta.get('ros_distro') or ''),
+                   stats.message_start_time if count else 0, stats.message_end_time if count else 0, count,
+                   tuple(TopicSummary(topic, msgtype, n, formats[(topic, msgtype)])
+                         for (topic, msgtype), n in sorted(counts.items())),
+                   {str(k): str(v) for k, v in custom.items()})
+
+
+def _yaml_mapping(text: str) -> dict:
+    """The mapping a YAML text holds (rosbag2 metadata, bare or under its top key); {} if none."""
+    try:
+        data = yaml.safe_load(text) if text else None
+    except yaml.YAMLError:
+        return {}
+    if isinstance(data, dict) and isinstance(data.get('rosbag2_bagfile_information'), dict):
+        data = data['rosbag2_bagfile_information']
+    return data if isinstance(data, dict) else {}
+
+
+def _folder_custom_data(file: Path) -> dict:
+    """The custom data of the bag folder whose metadata.yaml lists ``file``, or {}."""
+    meta_file = file.parent / 'metadata.yaml'
+    try:
+        meta = _yaml_mapping(meta_file.read_text(encoding='utf-8')) if meta_file.is_file() else {}
+    except OSError:
+        return {}
+    listed = {Path(str(p)).name for p in meta.get('relative_file_paths') or []}
+    custom = meta.get('custom_data') if file.name in listed else None
+    return custom if isinstance(custom, dict) else {}
+
+
+def mcap_files(path: str | Path) -> list[Path]:
+    """The MCAP files of a bag in recording order: the file itself, or those metadata.yaml lists
+    (empty for a sqlite3 bag)."""
+    path = Path(path)
+    if path.is_file():
+        return [path] if path.suffix == '.mcap' else []
+    meta = _yaml_mapping((path / 'metadata.yaml').read_text(encoding='utf-8')) if (path / 'metadata.yaml').is_file() else {}
+    if meta.get('storage_identifier') != 'mcap':
+        return []
+    return [path / str(name) for name in meta.get('relative_file_paths') or []]
+
+
+def definition_types(msgtype: str, msgdef: str, encoding: str = 'ros2msg') -> dict:
+    """The types a schema defines: ``msgtype`` and every dependency embedded after it."""
+    if encoding == 'ros2idl':
+        return get_types_from_idl(msgdef)
+    parts = msgdef.split(DEFINITION_SEPARATOR)
+    types = get_types_from_msg(parts[0], msgtype)
+    for part in parts[1:]:
+        head, _, body = part.partition('\n')
+        name = head.removeprefix('MSG: ').strip()
+        types.update(get_types_from_msg(body, name if '/msg/' in name else name.replace('/', '/msg/', 1)))
+    return types
+
+
+class _Decoder:
+    """CDR to message objects, with the types registered from each schema the first time it is seen.
+
+    Types the store has already (the ROS 2 core) keep their definitions; the rest come from
+    the bag, so that hosm_msgs decode with no workspace sourced.
+    """
+
+    def __init__(self) -> None:
+        self.store: Typestore = get_typestore(Stores.ROS2_KILTED)
+        self._seen: set[int] = set()
+
+    def decode(self, schema: Any, data: bytes) -> Any:
+        if schema.id not in self._seen:
+            types = definition_types(schema.name, schema.data.decode(), schema.encoding)
+            self.store.register({k: v for k, v in types.items() if k not in self.store.fielddefs})
+            self._seen.add(schema.id)
+        return self.store.deserialize_cdr(data, schema.name)
+
+
+def _mcap_messages(files: list[Path], wanted: set[str] | None) -> Iterator[tuple[str, int, Any]]:
+    decoder = _Decoder()
+    for file in files:
+        with file.open('rb') as f:
+            reader = make_reader(f)
+            for schema, channel, message in reader.iter_messages(topics=sorted(wanted) if wanted else None,
+                                                                 log_time_order=True):
+                yield channel.topic, message.log_time, decoder.decode(schema, message.data)
+
+
 def messages(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:
     """``(topic, timestamp_ns, message)`` in time order, decoded from the bag's own definitions."""
     wanted = set(topics) if topics is not None else None
     if wanted is not None and not wanted:
-        return          # rosbags reads every topic when given no connection: none asked, none read
+        return          # none asked, none read
+    try:
+        files = mcap_files(path)
+    except (OSError, yaml.YAMLError) as exc:
+        msg = f'cannot read bag {path}: {exc}'
+        raise BagError(msg) from exc
+    if files:
+        try:
+            yield from _mcap_messages(files, wanted)
+        except (McapError, TypesysError, OSError, ValueError, KeyError, EOFError) as exc:
+            msg = f'cannot read bag {path}: {exc}'
+            raise BagError(msg) from exc
+        return
     try:
         with AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_KILTED)) as reader:
             connections = [c for c in reader.connections if wanted is None or c.topic in wanted]

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from hosm_ros.bag.reader import info, messages
+from hosm_ros.bag.reader import BagInfo, info, messages
 from hosm_ros.bag.writer import BagError
 
 PLANT_STATE = 'hosm_msgs/msg/PlantState'
@@ -21,6 +21,7 @@ CONTROL_COMMAND = 'hosm_msgs/msg/ControlCommand'
 CONTROLLER_STATUS = 'hosm_msgs/msg/ControllerStatus'
 SUPERVISOR_STATUS = 'hosm_msgs/msg/SupervisorStatus'
 SUPERVISOR_EVENT = 'hosm_msgs/msg/SupervisorEvent'
+PARAMETER_EVENT = 'rcl_interfaces/msg/ParameterEvent'
 EVENT_KINDS = ('request', 'refused', 'switch', 'fault', 'recovered')
 
 
@@ -109,6 +110,8 @@ class Run:
     events: list[Event] = field(default_factory=list)
     custom_data: dict[str, str] = field(default_factory=dict)
     types: dict[str, tuple[str, ...]] = field(default_factory=dict)   # message type -> its topics in the bag
+    #: node name (no leading slash) -> its parameters as /parameter_events told them, latest value
+    parameters: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def dt(self) -> float:
@@ -158,7 +161,8 @@ def load(path: str | Path, progress: Callable[[int, int], None] | None = None) -
     by_type: dict[str, list[str]] = {}
     for t in bag.topics:
         by_type.setdefault(t.msgtype, []).append(t.name)
-    wanted = [n for ty in (PLANT_STATE, CONTROL_COMMAND, CONTROLLER_STATUS, SUPERVISOR_STATUS, SUPERVISOR_EVENT)
+    wanted = [n for ty in (PLANT_STATE, CONTROL_COMMAND, CONTROLLER_STATUS, SUPERVISOR_STATUS, SUPERVISOR_EVENT,
+                           PARAMETER_EVENT)
               for n in by_type.get(ty, [])]
     total = sum(t.count for t in bag.topics if t.name in wanted)
     plant_rows: list = []
@@ -173,6 +177,8 @@ def load(path: str | Path, progress: Callable[[int, int], None] | None = None) -
     command_topics = {t for t in command_topics if t.endswith('plant/command')} or command_topics
     event_topics = set(by_type.get(SUPERVISOR_EVENT, []))
     supervisor_topics = set(by_type.get(SUPERVISOR_STATUS, []))
+    parameter_topics = set(by_type.get(PARAMETER_EVENT, []))
+    parameters: dict[str, dict[str, Any]] = {}
     structured = bool(event_topics)
     for i, (topic, _, msg) in enumerate(messages(path, wanted)):
         if progress and i % 2000 == 0:
@@ -185,6 +191,8 @@ def load(path: str | Path, progress: Callable[[int, int], None] | None = None) -
             commands[int(msg.step)] = np.asarray(msg.input, dtype=float)
         elif topic in event_topics:
             events.append(_event(msg))
+        elif topic in parameter_topics:
+            _take_parameters(parameters, msg)
         elif topic in supervisor_topics and not structured and msg.last_event and msg.last_event != last_event:
             # bags from before the events topic: the switches are read off the latched status
             last_event = msg.last_event
@@ -192,7 +200,44 @@ def load(path: str | Path, progress: Callable[[int, int], None] | None = None) -
     if progress:
         progress(total, total)
     return Run(Path(path), _plant(plant_rows), _controllers(status_rows), commands, events, bag.custom_data,
-               {ty: tuple(names) for ty, names in by_type.items()})
+               {ty: tuple(names) for ty, names in by_type.items()}, parameters)
+
+
+def supervisor_events(path: str | Path, bag: BagInfo | None = None) -> list[Event]:
+    """The supervisor's events of a run, reading only the topics that hold them.
+
+    With MCAP storage only the chunks that hold those topics are opened, so this is quick on
+    a bag of any length (``hosm bag info``). Bags from before the events topic have them read
+    off the latched status.
+    """
+    bag = bag or info(path)
+    event_topics = [t.name for t in bag.topics if t.msgtype == SUPERVISOR_EVENT]
+    if event_topics:
+        return [_event(msg) for _, _, msg in messages(path, event_topics)]
+    events, last = [], ''
+    for _, _, msg in messages(path, [t.name for t in bag.topics if t.msgtype == SUPERVISOR_STATUS]):
+        if msg.last_event and msg.last_event != last:
+            last = msg.last_event
+            events.append(Event(_seconds(msg.header.stamp), msg.last_event))
+    return events
+
+
+#: ParameterValue.type -> the field that holds the value (rcl_interfaces/msg/ParameterType).
+_PARAMETER_FIELDS = {1: 'bool_value', 2: 'integer_value', 3: 'double_value', 4: 'string_value',
+                     5: 'byte_array_value', 6: 'bool_array_value', 7: 'integer_array_value',
+                     8: 'double_array_value', 9: 'string_array_value'}
+
+
+def _take_parameters(parameters: dict[str, dict[str, Any]], msg: Any) -> None:
+    """Fold one ParameterEvent into ``parameters`` (node -> name -> value)."""
+    node = parameters.setdefault(msg.node.lstrip('/'), {})
+    for p in [*msg.new_parameters, *msg.changed_parameters]:
+        name = _PARAMETER_FIELDS.get(int(p.value.type))
+        if name is not None:
+            value = getattr(p.value, name)
+            node[p.name] = list(value) if not isinstance(value, (str, bool, int, float)) else value
+    for p in msg.deleted_parameters:
+        node.pop(p.name, None)
 
 
 def _event(msg: Any) -> Event:
@@ -238,3 +283,70 @@ def _controllers(rows: dict[str, list]) -> dict[str, ControllerTrace]:
             np.array([m.sliding_variable for m in msgs], dtype=float),
             np.array([m.command for m in msgs], dtype=float), tuple(getattr(first, 'channels', ()) or ()))
     return out
+
+
+@dataclass(frozen=True)
+class Units:
+    """Units of a run's signals, from the plant model's own data (``output_units``, ...).
+
+    ``unit(name)`` is '' for a name the model does not know (a bag of a model this version
+    does not have); '1' marks a dimensionless signal.
+    """
+
+    outputs: dict[str, str] = field(default_factory=dict)
+    inputs: dict[str, str] = field(default_factory=dict)
+    time: str = 's'
+
+    def output(self, name: str) -> str:
+        return self.outputs.get(name, '')
+
+    def input(self, name: str) -> str:
+        return self.inputs.get(name, '')
+
+
+def units(run: Run) -> Units:
+    """The units of ``run``'s plant signals.
+
+    The model is built with the parameters its controllers mirror (``plant.*`` in the bag's
+    /parameter_events), so that a mode that renames inputs (the tank rig's digits) gets its
+    own units; without them, the model's defaults.
+    """
+    from plant_sim import MODELS
+    from plant_sim.schema import Schema, SchemaError
+    name = run.plant.plant if run.plant is not None else ''
+    if name not in MODELS:
+        return Units()
+    model_type, params_type = MODELS[name]
+    mirrored = next((p for p in run.parameters.values() if p.get('plant_model') == name), {})
+    values = {k.removeprefix('plant.'): v for k, v in mirrored.items() if k.startswith('plant.')}
+    try:
+        model = model_type(Schema.from_dataclass(params_type).build(params_type, values))
+    except (SchemaError, TypeError, ValueError):
+        model = model_type(params_type())
+    return Units(dict(zip(model.output_names, model.output_units)), dict(zip(model.input_names, model.input_units)),
+                 model.time_unit)
+
+
+def surfaces(run: Run, controller: str) -> tuple[str, ...]:
+    """The sliding surface of each channel of ``controller`` (its ``surfaces`` parameter), or ()."""
+    value = run.parameters.get(controller, {}).get('surfaces', ())
+    return tuple(str(v) for v in value) if isinstance(value, (list, tuple)) else ()
+
+
+def surface_unit(surface: str, tracked: str, output_units: dict[str, str]) -> str:
+    """The unit of ``s = surface``: that of the outputs it names when they share one (``5*e + omega``
+    has omega's: the coefficient of ``e`` carries the rest), that of the tracked output when it is
+    a linear function of ``e`` alone (``e``, ``2*e``); '' when it cannot be told."""
+    from hosm_ros.control.expressions import Expression, ExpressionError, free_names
+    from hosm_ros.control.sliding import SURFACE_VARIABLES
+    named = free_names(surface) - set(SURFACE_VARIABLES)
+    found = {output_units.get(n, '') for n in named}
+    if named:
+        return found.pop() if len(found) == 1 else ''
+    try:
+        s = Expression(surface, SURFACE_VARIABLES)
+    except ExpressionError:
+        return ''
+    one, two, zero = s([0.0, 0.0, 1.0]), s([0.0, 0.0, 2.0]), s([0.0, 0.0, 0.0])
+    linear = all(np.isfinite([one, two, zero])) and zero == 0.0 and one != 0.0 and abs(two - 2 * one) <= 1e-12 * abs(one)
+    return output_units.get(tracked, '') if linear else ''

@@ -76,8 +76,35 @@ def test_progress_bar_draws_only_on_a_terminal():
 
     tty, pipe = Terminal(), io.StringIO()
     for stream in (tty, pipe):
-        bar = Progress('reading', stream)
+        bar = Progress('reading', stream, delay=0.0)
         bar(0, 10)
         bar(10, 10)
-    assert '100.0%' in tty.getvalue() and tty.getvalue().endswith('\n')
+    assert '100%' in tty.getvalue() and '10/10' in tty.getvalue() and tty.getvalue().endswith('\n')
     assert pipe.getvalue() == ''
+
+
+def test_progress_bar_stays_silent_for_a_short_operation_and_keeps_its_min_interval():
+    import io
+    import time
+
+    from hosm_ros.cli.progress import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    quick = Terminal()
+    bar = Progress('reading', quick)            # default: shown after 1 s only
+    for done in range(0, 1001, 100):
+        bar(done, 1000)
+    assert quick.getvalue() == '', 'an operation shorter than the delay draws nothing'
+    slow = Terminal()
+    bar = Progress('reading', slow, min_interval=3600.0, delay=0.0)
+    start = time.monotonic()
+    for done in range(1, 1000):
+        bar(done, 1000)
+    assert time.monotonic() - start < 3600.0
+    # the first draw, then none within the hour's interval until the end
+    assert slow.getvalue().count('\r') <= 2, slow.getvalue()
+    bar(1000, 1000)
+    assert '1000/1000' in slow.getvalue()
