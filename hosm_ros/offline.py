@@ -98,6 +98,7 @@ def build(scn: scenario_mod.Scenario) -> tuple[Simulation, Controller, Disturban
     ctrl_values = {**ctrl_node.file_parameters(), **ctrl_node.parameters}
     algorithm = ctrl_values.get('algorithm', 'khan')
     controller = Controller(algorithm, dt=float(ctrl_values.get('dt', sim.settings.dt)))
+    controller.plant_outputs = tuple(model.output_names)   # names checked as the node checks them
     d0 = schedule.at(0.0)
     controller.setpoint_problems = lambda sp: model.setpoint_problems(sp, d0)
     gains = {k: v for k, v in ctrl_values.items() if k in controller.schema}

@@ -185,9 +185,12 @@ class ControllerNode(HosmNode):
                 self.get_logger().error(f'cannot control this plant: {reason}')
             return None
         if not all(math.isfinite(u) for u in result.u):
-            self.get_logger().error(f'step {msg.step}: non-finite command {list(result.u)} from s={list(result.s)}; '
-                                    'not sent')
+            reason = f'non-finite command {list(result.u)} from s={list(result.s)}'
+            if not self._failed_reason.startswith('non-finite'):   # once per episode, not every step
+                self.get_logger().error(f'step {msg.step}: {reason}; not sent (said once until it is finite again)')
+            self._failed_reason = reason
             return None
+        self._failed_reason = ''
         self._last_step = msg.step
         self._answered = True
         # The command first: the plant waits for it; the status only goes to observers.
