@@ -219,11 +219,18 @@ def test_killing_the_active_controller_makes_the_supervisor_fall_back(ros_env, p
     assert took < 5.0
     n = len(states)
     probe.spin_until(lambda: len(states) > n + 200, 30, 'steps under the fallback')
-    run.stop()
+    run.stop()                                   # returns once the launcher has stopped the recorder
+    # the bag has the whole run the test saw: every state, and (lockstep) the command of every
+    # step the plant went past, whoever published it and whenever its writer went away
+    recorded = sorted({s.step for s in read(run.bag, '/plant/state')})
+    assert recorded and recorded == list(range(len(recorded))), 'every step from 0 has its state in the bag'
+    assert recorded[-1] >= max(s.step for s in states), (recorded[-1], max(s.step for s in states))
     commands = read(run.bag, '/plant/command')
     steps = [c.step for c in commands]
     if mode == 'lockstep':
         assert steps == list(range(len(steps))), 'no step lost or doubled by the fault'
+        assert len(steps) >= recorded[-1], f'state {recorded[-1]} follows commands 0..{recorded[-1] - 1}, ' \
+            f'the bag holds {len(steps)}'
         assert commands[fallback.effective_step].controller == 'pid'
     else:
         # the plant went on under the held command while nobody answered; once the fault is
