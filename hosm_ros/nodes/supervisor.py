@@ -15,15 +15,26 @@ when it stops answering (``command_timeout``), sends a non-finite command, or it
 variable leaves the envelope; the supervisor then hands over to ``fallback_controller`` at
 once. Its status (``~/status``, transient local: the ``STATE_*`` constants per controller) and
 every request, switch and fault (``~/events``) are recorded.
+
+The states of the controllers and of the run, their transitions, the start rule (a controller
+missing at step 0) and the stall rule are in :mod:`hosm_ros.supervision`; this node applies
+them to messages. Observers (``required_subscribers``, ``required_event_subscribers``) are
+waited for before the first command only, for at most ``start_timeout``; one that leaves later
+is reported and never holds the loop. The supervisor follows one run (``run_id``; empty: the
+run of the first plant state at step 0): plant states, commands and statuses of another run
+are ignored and reported once per run; its forwarded commands and set_active requests carry
+its run id.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from hosm_msgs.msg import ControlCommand, ControllerStatus, PlantState, SupervisorEvent, SupervisorStatus
@@ -31,17 +42,29 @@ from hosm_msgs.srv import SetActive, SwitchController
 from hosm_ros.nodes.common import (COMMAND_TOPIC, DATA_QOS, STATE_TOPIC, SUPERVISOR_EVENTS_TOPIC,
                                    SUPERVISOR_STATUS_TOPIC, HosmNode, run)
 from hosm_ros.nodes.params import SchemaParameters
-from hosm_ros.supervision import (ACTIVE, FAILED, STANDBY, SUPERVISOR_SCHEMA, UNCONFIGURED, Board, EnvelopeMonitor,
-                                  Request, SupervisorSettings, SwitchRefused)
+from hosm_ros.supervision import (ACTIVATING, ACTIVE, FAILED, FAULTED, FINISHED, HALTED, HANDING_OVER, MISSING,
+                                  RUNNING, STANDBY, STARTING, SUPERVISOR_SCHEMA, UNCONFIGURED, Board,
+                                  EnvelopeMonitor, Handover, Request, Run, RunMembership, StartGate,
+                                  SupervisorSettings, SwitchRefused, Verdict)
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-STATE_CODES = {UNCONFIGURED: SupervisorStatus.STATE_UNCONFIGURED, STANDBY: SupervisorStatus.STATE_STANDBY,
-               ACTIVE: SupervisorStatus.STATE_ACTIVE, FAILED: SupervisorStatus.STATE_FAILED}
+#: A missing controller never came up: it shows as unconfigured (the message has no code of its own).
+STATE_CODES = {UNCONFIGURED: SupervisorStatus.STATE_UNCONFIGURED, MISSING: SupervisorStatus.STATE_UNCONFIGURED,
+               STANDBY: SupervisorStatus.STATE_STANDBY, ACTIVE: SupervisorStatus.STATE_ACTIVE,
+               FAILED: SupervisorStatus.STATE_FAILED}
 KINDS = {'request': SupervisorEvent.KIND_REQUEST, 'refused': SupervisorEvent.KIND_REFUSED,
          'switch': SupervisorEvent.KIND_SWITCH, 'fault': SupervisorEvent.KIND_FAULT,
          'recovered': SupervisorEvent.KIND_RECOVERED}
 #: Commands kept per controller (steps), for a switch that waits for the target's answer.
 KEEP = 64
+#: set_active asked this many times without an answer: the target cannot take over.
+ACTIVATION_ATTEMPTS = 3
+#: Exit code of a supervisor whose run could not start (no controller answered).
+CANNOT_START = 3
+#: Wall seconds the last words (events, status) of a supervisor that ends wait to be acknowledged.
+ACK_TIMEOUT = 0.5
+#: Wall seconds between two looks at the observers (a recorder that left is reported).
+OBSERVER_CHECK_PERIOD = 1.0
 
 
 class SupervisorNode(HosmNode):
@@ -54,35 +77,42 @@ class SupervisorNode(HosmNode):
         if not s.controllers:
             msg = 'controllers is empty: name the controller nodes to supervise'
             raise ValueError(msg)
+        now = time.monotonic()
         self.board = Board(s.controllers, s.active_controller or s.controllers[0], s.dt)
+        self.run = Run(now)
+        self.runs = RunMembership(s.run_id)
         self.envelope = EnvelopeMonitor(s.envelope, s.envelope_steps, s.envelope_fraction)
         self._commands: dict[str, dict[int, ControlCommand]] = {c: {} for c in s.controllers}
+        self._undecided: list[tuple[str, ControlCommand]] = []   # commands that came before the run was known
         self._state: PlantState | None = None
+        self._first_state_at: float | None = None
         self._awaiting_since = 0.0
         self._last_forward = 0.0
         self._forwarded = -1
-        self._in_flight = False
-        self._in_flight_since = 0.0
-        self._pending_finish: Any = None
-        self._activation: tuple[object, Request, PlantState] | None = None
+        self._observers_checked_at = 0.0
+        self._no_plant_reported = False
         self._last_event = ''
         self._plant_pub = self.create_publisher(ControlCommand, COMMAND_TOPIC, DATA_QOS)
         self._status_pub = self.create_publisher(SupervisorStatus, SUPERVISOR_STATUS_TOPIC, LATCHED)
         self._events_pub = self.create_publisher(SupervisorEvent, SUPERVISOR_EVENTS_TOPIC, DATA_QOS)
-        self.create_subscription(PlantState, STATE_TOPIC, self._on_state, DATA_QOS)
+        self.gate = StartGate({self._plant_pub.topic_name: s.required_subscribers,
+                               self._events_pub.topic_name: s.required_event_subscribers}, now)
+        self._state_topic = self.create_subscription(PlantState, STATE_TOPIC, self._on_state, DATA_QOS).topic_name
         self._set_active = {}
+        self._command_subs = {}
         for name in s.controllers:
-            self.create_subscription(ControlCommand, f'/{name}/command',
-                                     lambda msg, n=name: self._on_command(n, msg), DATA_QOS)
+            self._command_subs[name] = self.create_subscription(
+                ControlCommand, f'/{name}/command', lambda msg, n=name: self._on_command(n, msg), DATA_QOS)
             self.create_subscription(ControllerStatus, f'/{name}/status',
                                      lambda msg, n=name: self._on_status(n, msg), DATA_QOS)
             self._set_active[name] = self.create_client(SetActive, f'/{name}/set_active')
         self.create_service(SwitchController, '~/switch_controller', self._on_switch_service)
         for t, target in zip(s.schedule_times, s.schedule_controllers):
-            self.board.request(target, self.board.step_of(t), s.bumpless, 'schedule')
+            self.board.schedule(target, self.board.step_of(t), s.bumpless)
         self.create_timer(0.01, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_status()
-        self.get_logger().info(f'supervising {", ".join(s.controllers)}; {self.board.pending[0].target} from step 0')
+        run_id = f'run {s.run_id}' if s.run_id else 'the run of the first plant state'
+        self.get_logger().info(f'supervising {", ".join(s.controllers)} ({run_id}); {self.board.first} from step 0')
 
     # -- parameters -------------------------------------------------------------------
     def _check(self, values: dict[str, Any]) -> list[str]:
@@ -90,16 +120,15 @@ class SupervisorNode(HosmNode):
         board = getattr(self, 'board', None)
         if self._own_update or board is None or target == board.active:
             return []
-        if target not in board.states:
-            return [f'unknown controller {target!r} (controllers: {", ".join(board.states)})']
-        if board.states[target] == FAILED:
-            return [f'{target} has failed; it can be activated again once it answers']
-        return []
+        reason = board.refusal(target)
+        return [reason] if reason else []
 
     def _changed(self, changes: dict[str, Any]) -> None:
         self.settings = SUPERVISOR_SCHEMA.build(SupervisorSettings, self._params.values)
         self.envelope = EnvelopeMonitor(self.settings.envelope, self.settings.envelope_steps,
                                         self.settings.envelope_fraction)
+        self.gate.required = {self._plant_pub.topic_name: self.settings.required_subscribers,
+                              self._events_pub.topic_name: self.settings.required_event_subscribers}
         target = changes.get('active_controller')
         if target is not None and not self._own_update and target != self.board.active:
             self._request(target, None, self.settings.bumpless, 'parameter')
@@ -124,130 +153,209 @@ class SupervisorNode(HosmNode):
             request.target, at, request.bumpless, 'service')
         return response
 
-    # -- the loop -----------------------------------------------------------------------
+    # -- messages -----------------------------------------------------------------------
     def _awaiting(self) -> int:
         return 0 if self._state is None else self._state.step + (self._state.step <= self._forwarded)
 
     def _on_state(self, msg: PlantState) -> None:
+        if self.runs.plant_state(msg.run_id, msg.step, self._state_topic) is not Verdict.OURS:
+            self._report_foreign()
+            return
+        if self._undecided:
+            # the run is known now: judge the commands that came before its first state
+            undecided, self._undecided = self._undecided, []
+            for name, command in undecided:
+                self._on_command(name, command)
+        if self.run.ended:
+            return
         if msg.final:
             self._state = msg
+            self.run.to(FINISHED, time.monotonic())
+            self.get_logger().info(f'the plant\'s final state (step {msg.step}): the run is finished')
             return
         if self._state is not None and msg.step <= self._state.step and msg.step <= self._forwarded:
             # the plant asked again for a step already answered: answer again
             return
+        now = time.monotonic()
+        if self._state is None or msg.step != self._state.step:
+            self._awaiting_since = now      # a new step, not the same one published again
+        if self._first_state_at is None:
+            self._first_state_at = now
         self._state = msg
-        self._awaiting_since = time.monotonic()
         self._try_forward()
 
     def _on_command(self, name: str, msg: ControlCommand) -> None:
+        verdict = self.runs.controller_message(msg.run_id, f'/{name}/command')
+        if verdict is Verdict.UNDECIDED:
+            self._undecided = [*self._undecided[-KEEP * len(self._commands):], (name, msg)]
+            return
+        if verdict is Verdict.FOREIGN:
+            self._report_foreign()
+            return
+        if self.run.ended:
+            return
         kept = self._commands[name]
         kept[msg.step] = msg
         if len(kept) > KEEP:
             del kept[min(kept)]
-        if all(math.isfinite(u) for u in msg.input) and self.board.answering(name):
-            self._event('recovered', 'fault', name, name, False, msg.step, math.nan, f'{name} answers again')
+        if all(math.isfinite(u) for u in msg.input):
+            left = self.board.answering(name)
+            if left is FAILED:
+                self._event('recovered', 'fault', name, name, False, msg.step, math.nan, f'{name} answers again')
+            elif left is MISSING:
+                self._event('recovered', 'fault', name, name, False, msg.step, math.nan,
+                            f'{name} answers (it was missing at the start)')
         self._try_forward()
 
     def _on_status(self, name: str, msg: ControllerStatus) -> None:
-        if name != self.board.active or self._state is None:
+        verdict = self.runs.controller_message(msg.run_id, f'/{name}/status')
+        if verdict is Verdict.FOREIGN:
+            self._report_foreign()
+        if verdict is not Verdict.OURS or name != self.board.active or self._state is None or self.run.ended:
             return
         reason = self.envelope.update(msg.sliding_variable)
         if reason:
             self.envelope.reset()
             self._fault(name, reason, commands_usable=all(math.isfinite(v) for v in msg.sliding_variable))
 
-    def _ready(self) -> bool:
-        s = self.settings
-        return (self._plant_pub.get_subscription_count() >= s.required_subscribers
-                and self._events_pub.get_subscription_count() >= s.required_event_subscribers)
+    def _report_foreign(self) -> None:
+        if self.runs.report:
+            self.get_logger().error(self.runs.report)
+
+    # -- the loop -----------------------------------------------------------------------
+    def _observer_counts(self) -> dict[str, int]:
+        return {self._plant_pub.topic_name: self._plant_pub.get_subscription_count(),
+                self._events_pub.topic_name: self._events_pub.get_subscription_count()}
+
+    def _observers_ready(self) -> bool:
+        """Before the first command: the required subscribers listen, or start_timeout passed."""
+        if self.gate.open:
+            return True
+        ready = self.gate.check(self._observer_counts(), time.monotonic(), self.settings.start_timeout)
+        if self.gate.warning:
+            self.get_logger().warning(self.gate.warning)
+        return ready
 
     def _try_forward(self) -> None:
+        """Forward the active controller's command for the state the plant waits for, or carry
+        out the switch due at it, as soon as everyone it needs has answered that state."""
         state = self._state
-        if state is None or state.final or self._in_flight or not self._ready():
+        if state is None or state.final or self.run.state not in (STARTING, RUNNING, HALTED):
             return
         k = state.step
         if k <= self._forwarded:
             return
+        starting = self.run.state is STARTING
+        if starting and not self._observers_ready():
+            return
+        if starting and self.board.due(k) is None:
+            self._start_with_another(k)
         req = self.board.due(k)
         if req is not None:
             if req.target == self.board.active:
                 self.board.done(k)   # already in charge
-            elif k in self._commands[req.target] and not self._standby_behind(k) and self._outgoing_answered(k):
-                self._switch(req, state)
+            elif (self.board.ready(req.target) and k in self._commands[req.target] and not self._behind(k)
+                  and self._outgoing_answered(k)):
+                self._ask_to_take_over(Handover(req, state))
                 return
             else:
                 return              # the target has not answered this state yet
         active = self.board.active
-        cmd = self._commands.get(active, {}).get(k) if active else None
-        if cmd is None or self._standby_behind(k):
+        cmd = self._commands[active].get(k) if active else None
+        if cmd is None or self._behind(k):
             return
         if not all(math.isfinite(u) for u in cmd.input):
             self._fault(active, f'non-finite command {list(cmd.input)} at step {k}')
             return
         self._forward(cmd, k)
 
-    def _standby_behind(self, k: int) -> list[str]:
-        """Lockstep: the standby controllers that have not answered state ``k`` yet. The plant
-        waits for them too, so that every controller sees every state and two runs agree."""
-        if self.settings.mode != 'lockstep':
-            return []
-        return [c for c, st in self.board.states.items()
-                if st not in (FAILED,) and c != self.board.active and k not in self._commands[c]]
+    def _start_with_another(self, k: int) -> None:
+        """The controller to start with is missing or would not take over: the next ready one
+        (the fallback, else the first that answered) starts the run; none yet: wait."""
+        candidate = self.board.start_candidate(self.settings.fallback_controller)
+        if candidate is not None:
+            self.board.request(candidate, k, False, 'fault')
+
+    def _behind(self, k: int) -> list[str]:
+        """The controllers the forward of state ``k`` waits for (lockstep: every one that answers,
+        see :meth:`Board.awaited`) that have not answered it yet."""
+        active = self.board.active
+        return [c for c in self.board.awaited(self.settings.mode == 'lockstep')
+                if c != active and k not in self._commands[c]]
 
     def _outgoing_answered(self, k: int) -> bool:
         """Lockstep: the controller handing over has answered state ``k`` (as the active one)
         before it is made standby, so its status for ``k`` is the same in every run."""
         active = self.board.active
-        if self.settings.mode != 'lockstep' or not active or self.board.states.get(active) == FAILED:
+        if self.settings.mode != 'lockstep' or not active:
             return True
         return k in self._commands[active]
 
     def _forward(self, cmd: ControlCommand, k: int) -> None:
         self._plant_pub.publish(ControlCommand(header=cmd.header, step=k, controller=cmd.controller,
-                                               input_names=list(cmd.input_names), input=list(cmd.input)))
+                                               run_id=self.runs.run_id or '', input_names=list(cmd.input_names),
+                                               input=list(cmd.input)))
         self._forwarded = k
         self._last_forward = time.monotonic()
 
-    def _switch(self, req: Request, state: PlantState) -> None:
+    # -- switching ----------------------------------------------------------------------
+    def _ask_to_take_over(self, handover: Handover) -> None:
+        """set_active(true) to the switch's target. A service not matched yet (discovery) is
+        not called: the attempt is then late, like an unanswered one, and asked again."""
+        now = time.monotonic()
+        if self.run.state is ACTIVATING:
+            self.run.retry(handover, now)
+        else:
+            self.run.to(ACTIVATING, now, handover)
+        req = handover.request
         client = self._set_active[req.target]
         if not client.service_is_ready():
-            self.board.done(state.step)
-            self._event('refused', req.source, self.board.active, req.target, req.bumpless, state.step, math.nan,
-                        f'{req.target} does not offer set_active')
-            self._try_forward()
             return
-        self._in_flight = True
-        self._in_flight_since = time.monotonic()
-        token = object()
-        self._activation = (token, req, state)
-        future = client.call_async(SetActive.Request(active=True, step=state.step, bumpless=req.bumpless))
-        future.add_done_callback(lambda f: self._activation_answered(token, f.result()))
+        future = client.call_async(SetActive.Request(active=True, step=handover.state.step, bumpless=req.bumpless,
+                                                     run_id=self.runs.run_id or ''))
+        future.add_done_callback(lambda f, h=handover: self._activation_answered(h, f.result()))
 
-    def _activation_answered(self, token: object, result: SetActive.Response | None) -> None:
-        if self._activation is None or self._activation[0] is not token:
-            return                      # given up on (no answer in time); the switch was retried or refused
-        _, req, state = self._activation
-        self._activation = None
-        self._switched(req, state, result)
+    def _activation_answered(self, handover: Handover, result: SetActive.Response | None) -> None:
+        if self.run.state is ACTIVATING and self.run.current(handover):
+            self._took_over(handover, result)
+        # else: given up on (no answer in time); the switch was asked again or refused
 
     def _activation_late(self) -> None:
         """No answer to set_active in time (a reply can be lost while DDS matches the service's
-        reply topic): refuse this attempt and try again at the same step."""
-        _, req, state = self._activation
-        self._activation = None
-        self._in_flight = False
-        self.get_logger().warning(f'{req.target} did not answer set_active within '
-                                  f'{self.settings.command_timeout:g} s; asking again')
+        reply topic): ask again, at most ACTIVATION_ATTEMPTS times; then the target cannot take over."""
+        handover = self.run.handover
+        target = handover.request.target
+        why = (f'did not answer set_active within {self.settings.command_timeout:g} s'
+               if self._set_active[target].service_is_ready() else 'does not offer set_active')
+        if handover.attempt < ACTIVATION_ATTEMPTS:
+            self.get_logger().warning(f'{target} {why}; asking again ({handover.attempt + 1} of '
+                                      f'{ACTIVATION_ATTEMPTS})')
+            self._ask_to_take_over(handover.again())
+            return
+        self._refused(handover, f'{target} {why} ({ACTIVATION_ATTEMPTS} attempts)', fail=True)
+
+    def _refused(self, handover: Handover, why: str, fail: bool = False) -> None:
+        """The switch did not happen. At the start (or with ``fail``) its target is failed, so
+        that the next ready controller is tried."""
+        req, k = handover.request, handover.state.step
+        self.board.done(k)
+        started = self._forwarded >= 0
+        if (fail or not started) and self.board.states[req.target] is STANDBY:
+            self._report_dropped(self.board.fail(req.target))
+        self.run.to(Run.settled(started, self.board.active), time.monotonic())
+        self._event('refused', req.source, self.board.active, req.target, req.bumpless, k, math.nan, why)
         self._try_forward()
 
-    def _switched(self, req: Request, state: PlantState, result: SetActive.Response | None) -> None:
-        self.board.done(state.step)
-        if result is None or not result.ok or not all(math.isfinite(u) for u in result.command):
-            self._in_flight = False
-            why = 'no answer' if result is None else (result.message if not result.ok else 'non-finite command')
-            self._event('refused', req.source, self.board.active, req.target, req.bumpless, state.step, math.nan, why)
-            self._try_forward()
+    def _took_over(self, handover: Handover, result: SetActive.Response | None) -> None:
+        req, state = handover.request, handover.state
+        if result is None or not result.ok or not all(math.isfinite(u) for u in result.command) \
+                or self.board.states[req.target] is not STANDBY:
+            why = ('no answer' if result is None else result.message if not result.ok else
+                   'non-finite command' if not all(math.isfinite(u) for u in result.command) else
+                   f'{req.target} is {self.board.states[req.target].value}')
+            self._refused(handover, why)
             return
+        self.board.done(state.step)
         # In realtime the plant may have moved on while the request travelled: the target took
         # over at the newer state it had (under the same held command).
         k = max(state.step, result.taken_at)
@@ -259,74 +367,168 @@ class SupervisorNode(HosmNode):
         bump = max((abs(a - b) for a, b in zip(result.command, in_force)), default=0.0) if k > 0 else 0.0
         command = ControlCommand(header=state.header, step=k, controller=req.target,
                                  input_names=list(state.input_names), input=list(result.command))
-
-        def finish(*_: Any) -> None:
-            # the outgoing controller is standby before the plant can publish step k + 1
-            if self._pending_finish is not finish:
-                return                  # already done (its answer came after the tick gave up on it)
-            self._pending_finish = None
-            self._in_flight = False
-            self._forward(command, k)
-            self._event('switch', req.source, previous, req.target, req.bumpless, k, bump, '')
-            self._sync_parameter()
-
-        self._pending_finish = finish
-        self._in_flight_since = time.monotonic()
+        handing = dataclasses.replace(handover, previous=previous, command=command, step=k, bump=bump)
+        self.run.to(HANDING_OVER, time.monotonic(), handing)
+        # the outgoing controller is standby before the plant can publish step k + 1
         client = self._set_active.get(previous)
-        if client is not None and client.service_is_ready() and self.board.states.get(previous) != FAILED:
-            client.call_async(SetActive.Request(active=False, step=k, bumpless=False)).add_done_callback(finish)
+        if client is not None and client.service_is_ready():
+            client.call_async(SetActive.Request(active=False, step=k, bumpless=False, run_id=self.runs.run_id or '')
+                              ).add_done_callback(lambda _f, h=handing: self._handed_over(h))
         else:
-            finish()
+            self._handed_over(handing)
 
+    def _handed_over(self, handover: Handover) -> None:
+        if self.run.state is not HANDING_OVER or not self.run.current(handover):
+            return                  # already done (its answer came after the tick gave up on it)
+        self.run.to(RUNNING, time.monotonic())
+        req = handover.request
+        self._forward(handover.command, handover.step)
+        self._event('switch', req.source, handover.previous, req.target, req.bumpless, handover.step, handover.bump,
+                    '')
+        self._sync_parameter()
+
+    # -- faults -------------------------------------------------------------------------
     def _fault(self, name: str, reason: str, commands_usable: bool = False) -> None:
-        """``name`` failed. Hand over to the fallback; without one, a controller whose commands
-        are still usable (an envelope fault) keeps commanding, otherwise the plant waits."""
-        if self.board.states.get(name) == FAILED:
+        """``name``, the active controller, failed. Hand over to the fallback; without one, a
+        controller whose commands are still usable (an envelope fault) keeps commanding,
+        otherwise the plant waits (the run is halted until a controller is activated)."""
+        if self.board.states.get(name) is not ACTIVE:
             return
         k = self._awaiting()
         fallback = self.settings.fallback_controller
-        usable = fallback and fallback != name and self.board.states.get(fallback) not in (FAILED, None)
-        self.board.failed(name)
+        usable = bool(fallback) and fallback != name and self.board.ready(fallback)
+        if not usable and commands_usable:
+            self._event('fault', 'fault', name, '', True, k, math.nan, reason)
+            self.get_logger().error(f'{name}: {reason}; no fallback available: it keeps commanding')
+            return
+        self._report_dropped(self.board.fail(name))
+        if self.run.state is RUNNING:
+            self.run.to(HALTED, time.monotonic())
         self._event('fault', 'fault', name, fallback if usable else '', True, k, math.nan, reason)
         if usable:
             self.board.request(fallback, k, True, 'fault')
-            self.board.active = ''      # nobody commands until the fallback has taken over
             self._try_forward()
-        elif commands_usable:
-            self.board.states[name] = ACTIVE
-            self.get_logger().error(f'{name}: {reason}; no fallback available: it keeps commanding')
         else:
-            self.board.active = ''
             self.get_logger().error(f'{name} failed ({reason}) and no fallback is available: the plant waits '
                                     'until a controller is activated')
 
+    def _missing(self, name: str) -> None:
+        """``name`` did not answer the plant's first state in time: not waited for any more; if
+        the run was to start with it, it starts with the next ready controller."""
+        k = self._awaiting()
+        dropped = self.board.miss(name)
+        wait = self.settings.start_timeout if self._has_endpoints(name) else self.settings.command_timeout
+        reason = (f'missing: no command for the plant\'s first state within {wait:g} s (wall)'
+                  f'{"" if self._has_endpoints(name) else " and no endpoints"}')
+        if name == self.board.first and self._forwarded < 0:
+            to = self.board.start_candidate(self.settings.fallback_controller) or ''
+            self._event('fault', 'fault', name, to, False, k, math.nan,
+                        f'{reason}; the run starts with {to or "the first controller that answers"}')
+        else:
+            self._event('fault', 'fault', name, '', False, k, math.nan, f'{reason}; not waited for')
+        self._report_dropped(dropped)
+
+    def _report_dropped(self, dropped: list[Request]) -> None:
+        """Switches to a controller that failed or is missing do not happen: say so."""
+        for req in dropped:
+            if req.source != 'start':
+                state = self.board.states[req.target].value
+                self._event('refused', req.source, self.board.active, req.target, req.bumpless, req.step, math.nan,
+                            f'{req.target} is {state}: the switch at step {req.step} is dropped')
+
+    def _cannot_start(self) -> None:
+        """No controller answered within start_timeout: the run cannot start; end, saying why."""
+        states = ', '.join(f'{c}: {s.value}' for c, s in self.board.states.items())
+        why = (f'no controller answered the plant\'s first state within {self.settings.start_timeout:g} s (wall) '
+               f'({states}): the run cannot start')
+        self.run.to(FAULTED, time.monotonic())
+        self._event('fault', 'fault', '', '', False, self._awaiting(), math.nan, why)
+        self.get_logger().error(why)
+        for pub in (self._events_pub, self._status_pub):
+            pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))     # the reason reaches the recorder
+        self.exit_code = CANNOT_START
+        self.finished = True
+
+    # -- the clock ------------------------------------------------------------------------
     def _tick(self) -> None:
-        state = self._state
-        if state is None or state.final:
+        if self.run.ended:
             return
-        stale = time.monotonic() - self._in_flight_since > self.settings.command_timeout
-        if self._activation is not None and stale:
+        now = time.monotonic()
+        stale = now - self.run.since > self.settings.command_timeout
+        if self.run.state is ACTIVATING and stale:
             self._activation_late()
-        if self._pending_finish is not None and stale:
+        elif self.run.state is HANDING_OVER and stale:
             self.get_logger().warning('the outgoing controller did not confirm standby; switching anyway')
-            self._pending_finish()
+            self._handed_over(self.run.handover)
+        self._apply_start_rules(now)
+        if self.run.ended:
+            return
         self._try_forward()
+        if self.run.state in (RUNNING, HALTED):
+            self._apply_stall_rule(now)
+        self._watch_observers(now)
+
+    def _start_clock(self) -> float | None:
+        """When the controllers' time to answer the first state began: its arrival, or the
+        moment the observers listened if that was later (None before both)."""
+        if self._first_state_at is None or self.gate.opened_at is None:
+            return None
+        return max(self._first_state_at, self.gate.opened_at)
+
+    def _apply_start_rules(self, now: float) -> None:
+        """Controllers silent for command_timeout after the first state are missing; no
+        controller to start with after start_timeout: the run cannot start."""
+        limit = self.settings.start_timeout
+        if self._state is None:
+            if limit and not self._no_plant_reported and now - self.gate.created_at > limit:
+                self._no_plant_reported = True
+                self.get_logger().warning(f'no plant state of this run on {self._state_topic} after {limit:g} s '
+                                          '(wall); still waiting for the plant')
+            return
+        clock = self._start_clock()
+        if clock is None:
+            return
+        for name in self.board.missing_at_start(now - clock, self._has_endpoints, self.settings.command_timeout,
+                                                limit):
+            self._missing(name)
+        if (self.run.state is STARTING and limit and now - clock > limit
+                and self.board.start_candidate(self.settings.fallback_controller) is None):
+            self._cannot_start()
+
+    def _has_endpoints(self, name: str) -> bool:
+        """``name`` has a command publisher matched here: its process is up (or stopped)."""
+        return self._command_subs[name].get_publisher_count() > 0
+
+    def _apply_stall_rule(self, now: float) -> None:
+        """The state the plant waits for is unanswered for command_timeout: the controllers
+        that should have answered fail (:meth:`Board.overdue`)."""
+        state = self._state
+        if state is None or state.final or self._forwarded >= state.step:
+            return
+        lockstep = self.settings.mode == 'lockstep'
         # lockstep: late since the plant asked for the step (or the last forward); realtime: the
         # plant goes on under the held command, so late since the last forwarded command
-        since = self._last_forward if self.settings.mode == 'realtime' else max(self._awaiting_since,
-                                                                                 self._last_forward)
-        late = time.monotonic() - since > self.settings.command_timeout
-        if late and self._forwarded < state.step and not self._in_flight and self.board.active:
-            active = self.board.active
-            if state.step not in self._commands[active]:
-                self._fault(active, f'no command within {self.settings.command_timeout:g} s (wall) for step '
-                                    f'{state.step}')
-            for name in self._standby_behind(state.step):
-                self.board.failed(name)     # a standby controller that stopped answering
-                self._event('fault', 'fault', name, '', False, state.step, math.nan,
-                            f'standby: no command within {self.settings.command_timeout:g} s (wall) for step '
-                            f'{state.step}')
-            self._try_forward()
+        since = max(self._awaiting_since, self._last_forward) if lockstep else self._last_forward
+        timeout = self.settings.command_timeout
+        if now - since <= timeout:
+            return
+        k = state.step
+        reason = f'no command within {timeout:g} s (wall) for step {k}'
+        for name in self.board.overdue([c for c, kept in self._commands.items() if k not in kept], lockstep):
+            if name == self.board.active:
+                self._fault(name, reason)
+            else:
+                self._report_dropped(self.board.fail(name))     # a standby controller that stopped answering
+                self._event('fault', 'fault', name, '', False, k, math.nan, f'standby: {reason}')
+        self._try_forward()
+
+    def _watch_observers(self, now: float) -> None:
+        """Once a second: an observer that left is reported (it is never waited for again)."""
+        if not self.gate.open or now - self._observers_checked_at < OBSERVER_CHECK_PERIOD:
+            return
+        self._observers_checked_at = now
+        for loss in self.gate.losses(self._observer_counts()):
+            self.get_logger().warning(loss)
 
     # -- reporting ----------------------------------------------------------------------
     def _sync_parameter(self) -> None:
@@ -352,7 +554,7 @@ class SupervisorNode(HosmNode):
                 'refused': f'refused ({source}): {to_c}: {reason}',
                 'switch': f'switch ({source}): {from_c or "-"} -> {to_c} at step {step} (t = {t:g} s), '
                           f'{"bumpless" if bumpless else "not bumpless"}, bump {bump:.4g}',
-                'fault': f'fault: {from_c}: {reason}; fallback {to_c or "none"}',
+                'fault': f'fault: {from_c + ": " if from_c else ""}{reason}; fallback {to_c or "none"}',
                 'recovered': f'recovered: {reason}'}[kind]
         self._last_event = text
         if kind in ('fault', 'refused'):
