@@ -3,6 +3,7 @@ refusals, fallback when the active controller dies or sends NaN."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import signal
@@ -72,17 +73,23 @@ def test_a_scheduled_switch_happens_at_the_exact_step(two_runs):
 
 def test_two_runs_with_the_same_schedule_record_identical_bags(two_runs):
     """Same messages, field by field (strings' CDR alignment padding is not zeroed by the
-    serializer, so raw bytes may differ where the contents do not)."""
+    serializer, so raw bytes may differ where the contents do not), but for the run id: each
+    run has its own, the same on every message of the run."""
     def contents(bag):
-        out = {}
+        out, run_ids = {}, set()
         with AnyReader([bag]) as reader:
             for conn, _, raw in reader.messages():
                 if conn.topic in ('/plant/state', '/plant/command', '/supervisor/events', '/khan/status',
                                   '/pid/status'):
                     msg = reader.deserialize(raw, conn.msgtype)
+                    if hasattr(msg, 'run_id'):
+                        run_ids.add(msg.run_id)
+                        msg = dataclasses.replace(msg, run_id='')
                     out.setdefault(conn.topic, []).append(repr(msg))
-        return out
-    a, b = (contents(bag) for bag in two_runs)
+        assert len(run_ids) == 1 and '' not in run_ids, run_ids
+        return out, run_ids
+    (a, id_a), (b, id_b) = (contents(bag) for bag in two_runs)
+    assert id_a != id_b, 'two runs, two run ids'
     assert set(a) == set(b)
     for topic in a:
         assert a[topic] == b[topic], topic
