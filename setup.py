@@ -24,6 +24,7 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(include=['hosm_ros', 'hosm_ros.*', 'plant_sim', 'plant_sim.*']),
+    package_data={PACKAGE: ['fastdds.xml']},
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),

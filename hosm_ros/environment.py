@@ -1,8 +1,10 @@
-"""Make an installed prefix (a virtual environment) usable as a ROS 2 prefix.
+"""The process environment every hosm_ros process sets up before ROS starts.
 
 A sourced ROS 2 workspace sets ``AMENT_PREFIX_PATH``; a virtual environment built from the
-ROS 2 wheels has the same ``share/ament_index`` layout but nothing sets the variable. The
-``hosm`` command and every node call :func:`ensure_ament_prefix` at start (never at import).
+ROS 2 wheels has the same ``share/ament_index`` layout but nothing sets the variable. Fast
+DDS reads its default profiles (``fastdds.xml`` here: prompt reliable repairs) when the first
+participant is made. The ``hosm`` command and every node call :func:`prepare` at start, before
+``rclpy.init`` (never at import).
 """
 
 from __future__ import annotations
@@ -20,3 +22,19 @@ def ensure_ament_prefix() -> None:
     current = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
     if str(prefix) not in current:
         os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join([str(prefix), *current])
+
+
+#: Fast DDS defaults of this package (see the file's comment); a user's own file wins.
+FASTDDS_PROFILE = Path(__file__).with_name('fastdds.xml')
+
+
+def ensure_dds_profile() -> None:
+    """Point Fast DDS at this package's default profiles unless the user chose a file."""
+    if FASTDDS_PROFILE.is_file():
+        os.environ.setdefault('FASTDDS_DEFAULT_PROFILES_FILE', str(FASTDDS_PROFILE))
+
+
+def prepare() -> None:
+    """Everything a process needs before ``rclpy.init``: the ament prefix and the DDS defaults."""
+    ensure_ament_prefix()
+    ensure_dds_profile()

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from hosm_ros.environment import ensure_ament_prefix
+from hosm_ros.environment import prepare
 
 ROOT = Path(__file__).resolve().parent.parent
-ensure_ament_prefix()
+prepare()   # the probe node too: the same DDS defaults as the nodes
 
 # A random base per test session, one domain per test: other DDS users on the machine and
 # earlier test runs stay out of the way. Domain ids 1..200 are valid for Fast DDS over UDP.

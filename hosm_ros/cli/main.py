@@ -37,7 +37,7 @@ for _signal in (signal.SIGINT, signal.SIGTERM):
 
 import argparse  # noqa: E402  (after the handlers: importing takes a moment)
 
-from hosm_ros.environment import ensure_ament_prefix  # noqa: E402
+from hosm_ros.environment import prepare  # noqa: E402
 
 
 def _ordinary_signals() -> None:
@@ -56,7 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ensure_ament_prefix()
+    prepare()
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] != ['launch']:
         _ordinary_signals()

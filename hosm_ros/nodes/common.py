@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import time
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -20,7 +21,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from hosm_ros.environment import ensure_ament_prefix
+from hosm_ros.environment import prepare
 from hosm_ros.teardown import DEFAULT_BOUND, exit_within
 
 STATE_TOPIC = 'plant/state'
@@ -60,6 +61,22 @@ def make_executor() -> Executor:
     return EventsExecutor()
 
 
+#: Wall-clock seconds a stopping node gives its readers, all publishers together, to
+#: acknowledge what it published last (so the recorder has a controller's last command).
+ACK_BOUND = 1.0
+
+
+def _wait_for_acks(node: Node, bound: float) -> None:
+    """Until every reliable reader has every sample of every publisher, or ``bound`` passes."""
+    from rclpy.duration import Duration
+    deadline = time.monotonic() + bound
+    for pub in list(node.publishers):
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return
+        pub.wait_for_all_acked(Duration(seconds=left))
+
+
 def run(factory: Callable[[], HosmNode], args: Sequence[str] | None = None) -> int:
     """Create the node with ``factory`` and spin it until it finishes or a signal arrives.
 
@@ -73,7 +90,7 @@ def run(factory: Callable[[], HosmNode], args: Sequence[str] | None = None) -> i
         stop['requested'] = True
 
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    ensure_ament_prefix()
+    prepare()
     rclpy.init(args=list(sys.argv if args is None else args),
                signal_handler_options=SignalHandlerOptions.NO)
     node: HosmNode | None = None
@@ -97,6 +114,7 @@ def run(factory: Callable[[], HosmNode], args: Sequence[str] | None = None) -> i
         if node is not None:
             try:
                 node.on_stop(executor)   # e.g. the recorder finalises its bag
+                _wait_for_acks(node, ACK_BOUND)
             finally:
                 code = node.exit_code
                 exit_within(DEFAULT_BOUND, code)   # the DDS teardown can livelock: see teardown.py
