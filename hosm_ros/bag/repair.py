@@ -4,22 +4,34 @@ The recorder writes MCAP chunks as they fill and every ``flush_period`` (and com
 as often), so a SIGKILL or a power cut leaves whole chunks on disk. :func:`reindex` reads
 every complete record, skips the truncated tail, and writes a new, complete bag (storage
 index, summary, metadata.yaml) next to the damaged one, which it never modifies.
+
+MCAP files are read with the ``mcap`` library's ``StreamReader`` (record by record, one
+chunk in memory at a time, chunk CRCs checked where the writer set them); a record cut by
+the end of the file, a chunk that does not decompress or fails its CRC end the recovery of
+that file there. sqlite3 files are read with sqlite3.
 """
 
 from __future__ import annotations
 
 import shutil
 import sqlite3
-import struct
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
+from mcap.exceptions import EndOfFile, McapError
+from mcap.records import Channel as McapChannel
+from mcap.records import Chunk, DataEnd, Footer, Message, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 from rosbags.interfaces import Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys import Stores, get_typestore
 
+from hosm_ros.bag.reader import MCAP_MAGIC as MAGIC
+from hosm_ros.bag.reader import definition_types
 from hosm_ros.bag.writer import BagError
 
 if sys.version_info >= (3, 14):
@@ -27,11 +39,9 @@ if sys.version_info >= (3, 14):
 else:
     from backports import zstd
 
-MAGIC = b'\x89MCAP0\r\n'
-OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_DATA_END, OP_FOOTER = 0x03, 0x04, 0x05, 0x06, 0x0F, 0x02
-SEPARATOR = '=' * 80 + '\n'
 ZSTD_MAGIC = b'\x28\xb5\x2f\xfd'
-
+#: What a damaged chunk raises while it is decompressed, checked and split into records.
+_DAMAGED = (McapError, EndOfFile, ValueError, RuntimeError, EOFError, IndexError, OSError)
 
 @dataclass
 class Channel:
@@ -70,107 +80,85 @@ class ReindexReport:
         return '\n'.join(lines)
 
 
-class _Cursor:
-    def __init__(self, data: bytes, pos: int = 0):
-        self.data, self.pos = data, pos
+class _ExactReads:
+    """A file whose ``read(n)`` gives ``n`` bytes or raises EndOfFile, and counts what it gave.
 
-    def take(self, fmt: str) -> tuple:
-        values = struct.unpack_from(fmt, self.data, self.pos)
-        self.pos += struct.calcsize(fmt)
-        return values
+    The mcap readers take a short read at the end of a file as the rest of a record; a record
+    cut by the end of the file must end the recovery instead.
+    """
 
-    def string(self) -> str:
-        return self.blob('<I').decode()
+    def __init__(self, file: BinaryIO):
+        self.file = file
+        self.pos = 0
 
-    def blob(self, size_fmt: str) -> bytes:
-        (n,) = self.take(size_fmt)
-        out = self.data[self.pos:self.pos + n]
-        if len(out) != n:
-            raise struct.error('truncated')
-        self.pos += n
-        return out
+    def read(self, n: int = -1) -> bytes:
+        data = self.file.read(n)
+        if n >= 0 and len(data) < n:
+            raise EndOfFile()
+        self.pos += len(data)
+        return data
 
 
-def _records(data: bytes, start: int):
-    """(opcode, body, end) of every complete record from ``start``; stops at a truncated one."""
-    pos = start
-    while pos + 9 <= len(data):
-        op, length = struct.unpack_from('<BQ', data, pos)
-        end = pos + 9 + length
-        if end > len(data):
-            return
-        yield op, data[pos + 9:end], end
-        pos = end
+def scan_mcap(path: Path, progress: Callable[[int], None] | None = None) -> Recovered:
+    """Every complete schema, channel and message in an MCAP file, in file order.
 
-
-def _decompress(body: bytes, compression: str, size: int) -> bytes:
-    if compression == '':
-        return body
-    if compression == 'zstd':
-        return zstd.decompress(body)
-    if compression == 'lz4':
-        from lz4.frame import decompress
-        return decompress(body)
-    msg = f'unsupported chunk compression {compression!r}'
-    raise BagError(msg)
-
-
-def scan_mcap(path: Path) -> Recovered:
-    """Every complete schema, channel and message in an MCAP file, in file order."""
-    data = path.read_bytes()
+    ``progress(bytes_read)`` is called after each chunk.
+    """
     out = Recovered()
-    if MAGIC.startswith(data):
-        out.lost_bytes = len(data)     # killed before its header reached the disk: nothing in it
-        return out
-    if not data.startswith(MAGIC):
-        msg = f'{path} is not an MCAP file'
-        raise BagError(msg)
-    schemas: dict[int, tuple[str, str]] = {}
-    good_end = len(MAGIC)
-    complete = False
-
-    def handle(op: int, body: bytes) -> None:
-        c = _Cursor(body)
-        if op == OP_SCHEMA:
-            (sid,) = c.take('<H')
-            name, _encoding = c.string(), c.string()
-            schemas[sid] = (name, c.blob('<I').decode())
-        elif op == OP_CHANNEL:
-            cid, sid = c.take('<HH')
-            topic, encoding = c.string(), c.string()
-            meta = _Cursor(c.blob('<I'))
-            metadata = {}
-            while meta.pos < len(meta.data):
-                key = meta.string()
-                metadata[key] = meta.string()
-            name, msgdef = schemas[sid]
-            qos = parse_qos(metadata['offered_qos_profiles']) if metadata.get('offered_qos_profiles') else []
-            out.channels[cid] = Channel(topic, name, msgdef, qos, serialization_format=encoding)
-        elif op == OP_MESSAGE:
-            cid, _seq, log_time, _pub = c.take('<HIQQ')
-            out.messages.append((cid, log_time, body[c.pos:]))
-
-    for op, body, end in _records(data, len(MAGIC)):
-        if op in (OP_DATA_END, OP_FOOTER):
-            complete = True
-            break
-        if op == OP_CHUNK:
-            c = _Cursor(body)
-            _start, _stop, size, _crc = c.take('<QQQI')
-            compression = c.string()
+    size = path.stat().st_size
+    with path.open('rb') as f:
+        head = f.read(len(MAGIC))
+        if len(head) < len(MAGIC) and MAGIC.startswith(head):
+            out.lost_bytes = size     # killed before its header reached the disk: nothing in it
+            return out
+        if head != MAGIC:
+            msg = f'{path} is not an MCAP file'
+            raise BagError(msg)
+        f.seek(0)
+        stream = _ExactReads(f)
+        schemas: dict[int, Schema] = {}
+        good_end, complete = len(MAGIC), False
+        records = StreamReader(stream, emit_chunks=True, validate_crcs=True).records
+        while True:
             try:
-                inner = _decompress(c.blob('<Q'), compression, size)
-            except (struct.error, zstd.ZstdError, ValueError, RuntimeError):
-                break  # a damaged chunk: stop before it
-            out.chunks += 1
-            for iop, ibody, _ in _records(inner, 0):
-                handle(iop, ibody)
-        else:
-            handle(op, body)
-        good_end = end
-    if not complete:
-        out.lost_bytes = len(data) - good_end
+                record = next(records)
+            except StopIteration:
+                break
+            except _DAMAGED:
+                break         # a record cut by the end of the file, or an unreadable one
+            if isinstance(record, (DataEnd, Footer)):
+                complete = True
+                break
+            if isinstance(record, Chunk):
+                try:
+                    inner = breakup_chunk(record, validate_crc=True)
+                except _DAMAGED:
+                    break     # a damaged chunk: stop before it
+                out.chunks += 1
+                for item in inner:
+                    _take(out, schemas, item)
+                if progress:
+                    progress(stream.pos)
+            else:
+                _take(out, schemas, record)
+            good_end = stream.pos
+    out.lost_bytes = 0 if complete else size - good_end
     return out
+
+
+def _take(out: Recovered, schemas: dict[int, Schema], record: object) -> None:
+    """Keep a schema, channel or message record; others (indexes, statistics) are rebuilt."""
+    if isinstance(record, Schema):
+        schemas[record.id] = record
+    elif isinstance(record, McapChannel):
+        schema = schemas.get(record.schema_id)
+        if schema is None:
+            return
+        qos = record.metadata.get('offered_qos_profiles')
+        out.channels[record.id] = Channel(record.topic, schema.name, schema.data.decode(),
+                                          parse_qos(qos) if qos else [], serialization_format=record.message_encoding)
+    elif isinstance(record, Message) and record.channel_id in out.channels:
+        out.messages.append((record.channel_id, record.log_time, record.data))
 
 
 def scan_sqlite3(path: Path) -> Recovered:
@@ -199,13 +187,7 @@ def scan_sqlite3(path: Path) -> Recovered:
 def rihs01(msgtype: str, msgdef: str) -> str:
     """The type hash of ``msgtype`` from its embedded definition (with its dependencies)."""
     store = get_typestore(Stores.EMPTY)
-    parts = msgdef.split(SEPARATOR)
-    types = get_types_from_msg(parts[0], msgtype)
-    for part in parts[1:]:
-        head, _, body = part.partition('\n')
-        name = head.removeprefix('MSG: ').strip()
-        types.update(get_types_from_msg(body, name if '/msg/' in name else name.replace('/', '/msg/', 1)))
-    store.register(types)
+    store.register(definition_types(msgtype, msgdef))
     return store.hash_rihs01(msgtype)
 
 
@@ -217,17 +199,23 @@ def storage_files(bag: Path, suffix: str) -> list[Path]:
     return sorted((p for p in bag.rglob(f'*{suffix}') if p.is_file()), key=order)
 
 
-def reindex(bag: Path, output: Path | None = None) -> ReindexReport:
-    """Recover ``bag`` into ``output`` (default ``<bag>_reindexed``); ``bag`` is left as it is."""
-    if not bag.is_dir():
-        msg = f'{bag} is not a bag directory'
+def reindex(bag: Path, output: Path | None = None,
+            progress: Callable[[int, int], None] | None = None) -> ReindexReport:
+    """Recover ``bag`` (a bag folder, or one MCAP file) into ``output`` (default
+    ``<bag>_reindexed``); ``bag`` is left as it is. ``progress(bytes_read, bytes_total)``."""
+    if bag.is_file() and bag.suffix == '.mcap':
+        files = [bag]
+        output = output or bag.with_name(f'{bag.stem}_reindexed')
+    elif bag.is_dir():
+        files = storage_files(bag, '.mcap') or storage_files(bag, '.db3')
+        output = output or bag.with_name(f'{bag.name}_reindexed')
+    else:
+        msg = f'{bag} is not a bag directory nor an .mcap file'
         raise BagError(msg)
-    files = storage_files(bag, '.mcap') or storage_files(bag, '.db3')
     if not files:
         msg = f'{bag} has no .mcap or .db3 storage file'
         raise BagError(msg)
     storage = 'mcap' if files[0].suffix == '.mcap' else 'sqlite3'
-    output = output or bag.with_name(f'{bag.name}_reindexed')
     if output.exists():
         msg = f'{output} exists already; choose another --output'
         raise BagError(msg)
@@ -235,11 +223,17 @@ def reindex(bag: Path, output: Path | None = None) -> ReindexReport:
     writer = Writer(output, version=9, storage_plugin=plugin)
     counts: dict[str, int] = {}
     lost = chunks = 0
+    total = sum(f.stat().st_size for f in files)
     try:
         writer.open()
         connections: dict[tuple[str, str], object] = {}
+        done = 0
         for path in files:
-            found = scan_mcap(path) if storage == 'mcap' else scan_sqlite3(path)
+            def read(n: int, offset: int = done) -> None:
+                if progress:
+                    progress(offset + n, total)
+            found = scan_mcap(path, read) if storage == 'mcap' else scan_sqlite3(path)
+            done += path.stat().st_size
             lost += found.lost_bytes
             chunks += found.chunks
             local = {}
@@ -255,6 +249,8 @@ def reindex(bag: Path, output: Path | None = None) -> ReindexReport:
                 writer.write(conn, stamp, data)
                 counts[conn.topic] = counts.get(conn.topic, 0) + 1
         writer.close()
+        if progress:
+            progress(total, total)
     except Exception:
         writer.abort()
         shutil.rmtree(output, ignore_errors=True)

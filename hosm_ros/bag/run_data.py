@@ -328,9 +328,35 @@ def units(run: Run) -> Units:
 
 
 def surfaces(run: Run, controller: str) -> tuple[str, ...]:
-    """The sliding surface of each channel of ``controller`` (its ``surfaces`` parameter), or ()."""
-    value = run.parameters.get(controller, {}).get('surfaces', ())
+    """The sliding surface of each channel of ``controller`` (its ``surfaces`` parameter), or ().
+
+    From the bag's /parameter_events; a bag whose recorder joined after the controllers
+    declared their parameters has none, and then the scenario the bag names (custom data
+    ``scenario``) is asked, as its files are now.
+    """
+    value = run.parameters.get(controller, {}).get('surfaces') or _scenario_parameter(run, controller, 'surfaces')
     return tuple(str(v) for v in value) if isinstance(value, (list, tuple)) else ()
+
+
+def _scenario_parameter(run: Run, node: str, name: str) -> Any:
+    """Parameter ``name`` of ``node`` in the installed scenario the run names, or None."""
+    scenario_name = run.custom_data.get('scenario', '')
+    if not scenario_name:
+        return None
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        from hosm_ros import scenario
+        from hosm_ros.environment import ensure_ament_prefix
+        ensure_ament_prefix()
+        params = Path(get_package_share_directory('hosm_ros')) / 'params'
+        spec = scenario.load(scenario.find(scenario_name, params), params)
+    except Exception:       # noqa: BLE001 - any failure: the bag alone has to do
+        return None
+    for n in spec.nodes:
+        if n.name == node:
+            return {**n.file_parameters(), **n.parameters}.get(name)
+    return None
 
 
 def surface_unit(surface: str, tracked: str, output_units: dict[str, str]) -> str:

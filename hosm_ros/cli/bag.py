@@ -11,42 +11,45 @@ from hosm_ros.bag.reader import format_info, info
 from hosm_ros.bag.writer import BagError
 
 
+BAG_HELP = 'bag directory, or one .mcap file (as ros2 bag info takes)'
+
+
 def add_parser(verbs: argparse._SubParsersAction) -> None:
     p = verbs.add_parser('bag', help='inspect, plot, export, measure, compare and repair bags')
     sub = p.add_subparsers(dest='action', required=True, metavar='ACTION')
     a = sub.add_parser('info', help='topics, types, counts and duration of a bag, and the run it holds')
-    a.add_argument('bag', help='bag directory')
+    a.add_argument('bag', help=BAG_HELP)
     a.set_defaults(func=_info)
     a = sub.add_parser('summary', help='how a hosm run went: tracking error per set point, peak |u|')
-    a.add_argument('bag')
+    a.add_argument('bag', help=BAG_HELP)
     a.set_defaults(func=_summary)
     a = sub.add_parser('plot', help='PNG/SVG figures: output vs reference, u, s, phase portrait (s, s\')')
-    a.add_argument('bag')
-    a.add_argument('-o', '--output', help='file stem (default: <bag>/plots/run)')
+    a.add_argument('bag', help=BAG_HELP)
+    a.add_argument('-o', '--output', help='file stem (default: <bag>/plots/run; for a file: <file stem>_plots/run)')
     a.add_argument('--format', nargs='+', default=['png', 'svg'], choices=['png', 'svg', 'pdf'])
     a.add_argument('--signal', action='append', default=[], metavar='TOPIC:FIELD',
                    help='add a field to a panel of its own, e.g. /plant/state:output.omega (repeatable)')
     a.set_defaults(func=_plot)
     a = sub.add_parser('export', help='CSV (or Parquet) per topic, one column per field, time in s')
-    a.add_argument('bag')
-    a.add_argument('-o', '--output', help='folder (default: <bag>/export)')
+    a.add_argument('bag', help=BAG_HELP)
+    a.add_argument('-o', '--output', help='folder (default: <bag>/export; for a file: <file stem>_export)')
     a.add_argument('--topics', nargs='+', help='topics to export (default: every hosm topic and /clock)')
     a.add_argument('--format', default='csv', choices=['csv', 'parquet'])
     a.set_defaults(func=_export)
     a = sub.add_parser('metrics', help='figures of merit per controller segment')
-    a.add_argument('bag')
+    a.add_argument('bag', help=BAG_HELP)
     a.add_argument('--band', type=float, default=0.02, help='settling band, fraction of the step (0.02)')
     a.add_argument('--hf-cutoff', type=float, default=50.0, help='chattering: power above this, Hz (50)')
     a.add_argument('--csv', help='also write the table to this CSV file')
     a.set_defaults(func=_metrics)
     a = sub.add_parser('compare', help='metrics of two runs side by side, and overlaid plots')
-    a.add_argument('bag_a')
-    a.add_argument('bag_b')
+    a.add_argument('bag_a', help=BAG_HELP)
+    a.add_argument('bag_b', help=BAG_HELP)
     a.add_argument('-o', '--output', help='figure stem (default: <bag_a>/plots/compare)')
     a.add_argument('--format', nargs='+', default=['png', 'svg'], choices=['png', 'svg', 'pdf'])
     a.set_defaults(func=_compare)
     a = sub.add_parser('reindex', help='recover a bag whose recorder was killed: rebuild index and metadata')
-    a.add_argument('bag')
+    a.add_argument('bag', help='bag directory, or a (cut) .mcap file')
     a.add_argument('-o', '--output', help='recovered bag to create (default: <bag>_reindexed)')
     a.set_defaults(func=_reindex)
 
@@ -64,18 +67,25 @@ def _report(make_text: Callable[[], str]) -> int:
 def _load(path: str):
     from hosm_ros.bag.run_data import load
     from hosm_ros.cli.progress import Progress
-    return load(path, Progress(f'reading {Path(path).name}'))
+    with Progress(f'reading {Path(path).name}') as progress:
+        return load(path, progress)
+
+
+def _beside(bag: str, name: str) -> Path:
+    """Where a verb writes by default: ``<bag>/<name>``, or ``<file stem>_<name>`` next to an .mcap file."""
+    path = Path(bag)
+    return path.parent / f'{path.stem}_{name}' if path.is_file() else path / name
 
 
 def _info(args: argparse.Namespace) -> int:
     def text() -> str:
-        from hosm_ros.bag.run_data import SUPERVISOR_STATUS
+        from hosm_ros.bag.run_data import SUPERVISOR_EVENT, SUPERVISOR_STATUS, supervisor_events
         bag = info(args.bag)
         out = format_info(bag)
-        if any(t.msgtype == SUPERVISOR_STATUS for t in bag.topics):
-            run = _load(args.bag)
-            out += f'\nSwitch events:     {len(run.events)}'
-            out += ''.join(f'\n  {e.t:10.4f} s  {e.text}' for e in run.events)
+        if any(t.msgtype in (SUPERVISOR_EVENT, SUPERVISOR_STATUS) for t in bag.topics):
+            events = supervisor_events(args.bag, bag)
+            out += f'\nSwitch events:     {len(events)}'
+            out += ''.join(f'\n  {e.t:10.4f} s  {e.text}' for e in events)
         return out
     return _report(text)
 
@@ -104,7 +114,7 @@ def _plot(args: argparse.Namespace) -> int:
         run = _load(args.bag)
         require_controllers(run, 'plot')
         extra = tables(args.bag, {t for t, _ in signals}) if signals else None
-        stem = Path(args.output) if args.output else Path(args.bag) / 'plots' / 'run'
+        stem = Path(args.output) if args.output else _beside(args.bag, 'plots') / 'run'
         paths = plots.save(plots.run_figure(run, signals, extra), stem, args.format)
         return '\n'.join(f'wrote {p}' for p in paths)
     return _report(text)
@@ -113,6 +123,7 @@ def _plot(args: argparse.Namespace) -> int:
 def _export(args: argparse.Namespace) -> int:
     def text() -> str:
         from hosm_ros.bag.fields import file_name, tables, write_csv, write_parquet
+        from hosm_ros.cli.progress import Progress
         bag = info(args.bag)
         known = {t.name for t in bag.topics}
         if not known:
@@ -125,17 +136,21 @@ def _export(args: argparse.Namespace) -> int:
         missing = [t for t in topics if t not in known]
         if missing:
             raise BagError(f'no topic {", ".join(missing)} in {args.bag} (it has {", ".join(sorted(known))})')
-        found = tables(args.bag, topics)
+        total = sum(t.count for t in bag.topics if t.name in topics)
+        with Progress(f'reading {Path(args.bag).name}') as progress:
+            found = tables(args.bag, topics, progress, total)
         if not found:
             raise BagError(f'no message on {", ".join(topics)} in {args.bag}: nothing to export')
-        folder = Path(args.output) if args.output else Path(args.bag) / 'export'
+        folder = Path(args.output) if args.output else _beside(args.bag, 'export')
         folder.mkdir(parents=True, exist_ok=True)
         lines = []
         writer = write_csv if args.format == 'csv' else write_parquet
-        for topic, table in found.items():
-            path = folder / f'{file_name(topic)}.{args.format}'
-            writer(table, path)
-            lines.append(f'wrote {path} ({len(table.time)} rows, {len(table.columns)} columns)')
+        with Progress(f'writing {folder.name}', unit='topic') as progress:
+            for i, (topic, table) in enumerate(found.items()):
+                path = folder / f'{file_name(topic)}.{args.format}'
+                writer(table, path)
+                progress(i + 1, len(found))
+                lines.append(f'wrote {path} ({len(table.time)} rows, {len(table.columns)} columns)')
         lines += [f'{topic}: no message, no file' for topic in topics if topic not in found]
         return '\n'.join(lines)
     return _report(text)
@@ -184,7 +199,7 @@ def _compare(args: argparse.Namespace) -> int:
             cells = ''.join(f'{metrics.fmt(_diff(getattr(y, k), getattr(x, k))):>14}' for k, _ in metrics.COLUMNS)
             channel = f' {x.channel}' if x.channel else ''
             lines.append(f'{f"#{i}{channel} r={x.reference:.4g}":<34}{cells}')
-        stem = Path(args.output) if args.output else Path(args.bag_a) / 'plots' / 'compare'
+        stem = Path(args.output) if args.output else _beside(args.bag_a, 'plots') / 'compare'
         lines += [f'wrote {p}' for p in plots.save(plots.compare_figure(a, b, (la, lb)), stem, args.format)]
         return '\n'.join(lines)
     return _report(text)
@@ -197,6 +212,8 @@ def _diff(b, a):
 def _reindex(args: argparse.Namespace) -> int:
     def text() -> str:
         from hosm_ros.bag.repair import reindex
-        report = reindex(Path(args.bag), Path(args.output) if args.output else None)
+        from hosm_ros.cli.progress import Progress
+        with Progress(f'recovering {Path(args.bag).name}', unit='B') as progress:
+            report = reindex(Path(args.bag), Path(args.output) if args.output else None, progress)
         return report.describe()
     return _report(text)
