@@ -3,8 +3,16 @@
 The recorder is started with the other nodes; the plant waits until every controller and the
 recorder listen before step 0, so nothing of the run is missed. The run ends when the plant
 has integrated ``duration`` seconds of sim time (or on Ctrl-C / SIGTERM, or a wall-clock
-``--timeout``): plant and controllers are stopped first, then the recorder, which finalises
-the bag. A node that dies before the end stops the run with an error.
+``--timeout``, by default derived from the scenario): plant and controllers are stopped
+first, then the recorder, which finalises the bag. A node that dies before the end stops the
+run with an error; a recorder that cannot start ends it at once (no bag).
+
+Isolation: the run gets a ROS domain no one else on this machine uses (``--domain auto``,
+see :mod:`hosm_ros.domain`) and a run id that every node but the recorder is given, so a
+plant takes commands only from its own run even when two runs share a domain.
+
+A SIGINT or SIGTERM at any instant ends the run without a traceback, with exit code 130 or
+143; the last line then says where the bag is and that it is readable, or that there is none.
 """
 
 from __future__ import annotations
@@ -12,17 +20,21 @@ from __future__ import annotations
 import argparse
 import ctypes
 import dataclasses
+import os
+import secrets
 import shutil
 import signal
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
 
 import yaml
 
+from hosm_ros import domain as domain_mod
 from hosm_ros import scenario as scenario_mod
 from hosm_ros.bag.selection import TopicSelection
 from hosm_ros.cli.run import executables
@@ -33,7 +45,12 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
     p.add_argument('scenario', help='scenario name (params/scenarios/<name>.yaml) or a path')
     p.add_argument('--bag', help='bag directory to create (default: <bag-dir>/<scenario>_<time>)')
     p.add_argument('--bag-dir', default='bags', help='folder for bags (default: ./bags)')
-    p.add_argument('--timeout', type=float, default=0.0, help='wall-clock limit in s (0: none)')
+    p.add_argument('--timeout', type=float, default=None,
+                   help='wall-clock limit in s (default: derived from the scenario; 0: none)')
+    p.add_argument('--domain', default='auto', metavar='auto|env|N',
+                   help='ROS_DOMAIN_ID of the run: auto (default) the environment\'s if no one else on this '
+                        'machine uses it, else the next free one in 0..101; env the environment\'s as is; '
+                        'N that domain, even if in use')
     p.add_argument('--duration', type=float, help='override the scenario\'s sim duration (s)')
     p.add_argument('--mode', choices=('lockstep', 'realtime'), help='override the scenario\'s mode')
     p.add_argument('--set', action='append', default=[], metavar='NODE:NAME=VALUE',
@@ -55,6 +72,8 @@ def _overrides(items: list[str]) -> dict[str, dict[str, object]]:
         name, eq, value = rest.partition('=')
         if not sep or not eq or not node or not name:
             raise SystemExit(f'--set takes NODE:NAME=VALUE, not {item!r}')
+        if name == 'run_id':
+            raise SystemExit('--set cannot give run_id: hosm launch names each run itself')
         result.setdefault(node, {})[name] = yaml.safe_load(value)
     return result
 
@@ -67,6 +86,10 @@ _QuotingDumper.add_representer(str, lambda dumper, data: dumper.represent_scalar
                                                                               style='"'))
 
 
+#: The recorder's exit code when it cannot start (bad output path): nothing was recorded.
+RECORDER_CANNOT_START = 2
+
+
 def _terminate_with_parent() -> None:
     """In the child before exec: SIGTERM when the launcher dies (Linux PR_SET_PDEATHSIG)."""
     try:
@@ -77,13 +100,24 @@ def _terminate_with_parent() -> None:
 
 
 class Run:
-    """The processes of one scenario run."""
+    """The processes of one scenario run.
 
-    def __init__(self, scn: scenario_mod.Scenario, bag: Path, overrides: dict[str, dict[str, object]]):
+    ``env`` is the nodes' environment (the run's ROS domain), ``run_id`` the name every node
+    but the recorder is given, ``stop_requested`` tells whether a signal asked to stop (the
+    start then spawns no further node).
+    """
+
+    def __init__(self, scn: scenario_mod.Scenario, bag: Path, overrides: dict[str, dict[str, object]],
+                 env: dict[str, str] | None = None, run_id: str = '',
+                 stop_requested: Callable[[], bool] = lambda: False):
         self.scenario = scn
         self.bag = bag
         self.overrides = overrides
+        self.env = env
+        self.run_id = run_id
+        self.stop_requested = stop_requested
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self.recorder_failed = False
         self.workdir = Path(tempfile.mkdtemp(prefix='hosm_launch_'))
 
     def command(self, exe: Path, name: str, params: dict[str, object]) -> list[str]:
@@ -107,7 +141,8 @@ class Run:
             raise SystemExit(f'--set names unknown node(s) {", ".join(sorted(unknown))}')
         if scn.record.get('enabled', True):
             custom = [f'scenario={scn.name}', f'plant={scn.plant.name}',
-                      f'controllers={",".join(n.name for n in scn.controllers)}', f'mode={scn.mode}']
+                      f'controllers={",".join(n.name for n in scn.controllers)}', f'mode={scn.mode}',
+                      f'run_id={self.run_id}']
             rec = {'output': str(self.bag), 'custom_data': custom,
                    'storage': scn.record.get('storage', 'mcap'),
                    'compression': scn.record.get('compression', 'none'),
@@ -134,23 +169,32 @@ class Run:
         for node in scn.nodes:
             if node.role == 'controller':
                 params[node.name] = {**mirror, **params[node.name]}
+            params[node.name]['run_id'] = self.run_id
             self._spawn(node.name, self.command(exes[node.executable], node.name, params[node.name]))
 
     def _spawn(self, name: str, cmd: list[str]) -> None:
         # Own session: a terminal's Ctrl-C reaches only the launcher, which stops the
         # nodes in order (recorder last) so the bag gets everything. Should the launcher
         # itself be killed, each node gets SIGTERM instead of running on as an orphan.
-        self.procs[name] = subprocess.Popen(cmd, start_new_session=True, preexec_fn=_terminate_with_parent)
+        if self.stop_requested():
+            return   # a signal arrived during the start: start nothing more
+        self.procs[name] = subprocess.Popen(cmd, env=self.env, start_new_session=True,
+                                            preexec_fn=_terminate_with_parent)
 
-    def wait(self, timeout: float, stop: dict[str, bool]) -> tuple[bool, str]:
+    def wait(self, timeout: float) -> tuple[bool, str]:
         """Until the plant finishes, a node dies, the timeout passes or a stop is requested."""
+        if self.stop_requested() or self.scenario.plant.name not in self.procs:
+            return False, 'interrupted'
         plant = self.procs[self.scenario.plant.name]
         start = time.monotonic()
         reported: set[str] = set()
         supervised = {n.name for n in self.scenario.controllers} if self.scenario.supervisor else set()
         while True:
-            if stop['requested']:
+            if self.stop_requested():
                 return False, 'interrupted'
+            if self.procs.get('recorder') is not None and self.procs['recorder'].poll() == RECORDER_CANNOT_START:
+                self.recorder_failed = True   # it said why; the plant would wait for it forever
+                return False, 'the recorder could not start'
             code = plant.poll()
             if code is not None:
                 return code == 0, 'plant finished' if code == 0 else f'plant exited with code {code}'
@@ -172,14 +216,18 @@ class Run:
             time.sleep(0.02)
 
     def stop(self) -> list[str]:
-        """Stop every node (recorder last); report the ones that did not exit cleanly."""
+        """Stop every node (recorder last); report the ones that did not exit cleanly.
+
+        SIGTERM, not SIGINT: a node stops on either the same way, but one still in Python's
+        own start-up (before its handlers) ends silently on SIGTERM, on SIGINT with a traceback.
+        """
         problems = []
         order = [n for n in self.procs if n != 'recorder'] + (['recorder'] if 'recorder' in self.procs else [])
         for group in ([n for n in order if n != 'recorder'], ['recorder']):
             group = [n for n in group if n in self.procs]
             for name in group:
                 if self.procs[name].poll() is None:
-                    self.procs[name].send_signal(signal.SIGINT)
+                    self.procs[name].send_signal(signal.SIGTERM)
             for name in group:
                 proc = self.procs[name]
                 try:
@@ -188,7 +236,8 @@ class Run:
                     proc.kill()
                     proc.wait()
                     problems.append(f'{name} did not stop within 15 s and was killed')
-                if proc.returncode not in (0, -signal.SIGINT):
+                if proc.returncode not in (0, -signal.SIGINT, -signal.SIGTERM) and not (
+                        name == 'recorder' and self.recorder_failed):
                     problems.append(f'{name} exited with code {proc.returncode}')
         shutil.rmtree(self.workdir, ignore_errors=True)
         return problems
@@ -215,7 +264,115 @@ def _bag_report(bag: Path, summary: bool) -> str:
         return f'bag: {bag} cannot be read: {exc}'
 
 
+class _Interrupted(BaseException):
+    """Raised by a signal during work that may be cut short (the summary)."""
+
+
+class Signals:
+    """The launcher's SIGINT and SIGTERM: recorded, acted upon where it is safe, no traceback.
+
+    From the handlers' installation to the end of the launch a signal only asks to stop;
+    the start spawns no further node, the wait returns, the nodes are stopped in order.
+    Only inside :meth:`interruptible` (reading the bag for the summary) does it cut the work.
+    """
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self._cutting = False
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum: int, frame: object) -> None:
+        self.received = self.received or signum
+        if self._cutting:
+            self._cutting = False   # at most once: the handler of the cut must not be cut
+            raise _Interrupted
+
+    def requested(self) -> bool:
+        return self.received is not None
+
+    def interruptible(self, work: Callable[[], None]) -> bool:
+        """Do ``work``, which a signal ends at once; whether it completed."""
+        try:
+            self._cutting = True
+            try:
+                work()
+            finally:
+                self._cutting = False
+        except _Interrupted:
+            return False
+        return True
+
+    def exit_code(self, code: int) -> int:
+        """128 + the signal's number (130 SIGINT, 143 SIGTERM) once one arrived, else ``code``."""
+        return 128 + self.received if self.received else code
+
+
+def default_timeout(scn: scenario_mod.Scenario, overrides: dict[str, dict[str, object]]) -> float:
+    """A wall-clock bound no healthy run reaches: 60 s of start and stop plus the run itself
+    at its slowest healthy pace (lockstep: 200 steps/s; realtime: twice the sim duration)."""
+    if scn.mode == 'realtime':
+        return 60.0 + 2.0 * scn.duration
+    plant = {**scn.plant.file_parameters(), **scn.plant.parameters, **overrides.get(scn.plant.name, {})}
+    dt = plant.get('dt', 1e-3)
+    dt = float(dt) if isinstance(dt, (int, float)) and not isinstance(dt, bool) and dt > 0 else 1e-3
+    return 60.0 + scn.duration / dt / 200.0
+
+
+def claim_domain(choice: str) -> tuple[domain_mod.DomainClaim, list[str]]:
+    """The run's ROS domain for ``--domain`` auto|env|N, and what the banner says of it."""
+    notes: list[str] = []
+    if choice == 'auto':
+        wanted = domain_mod.environment_domain(os.environ)
+        claim = domain_mod.claim_free(wanted)
+        if claim.domain != wanted:
+            notes.append(f'domain {wanted} is in use on this machine ({claim.passed_over}); this run uses '
+                         f'ROS_DOMAIN_ID={claim.domain}: export it to reach the run with hosm param / ros2')
+    elif choice == 'env':
+        claim = domain_mod.claim_forced(domain_mod.environment_domain(os.environ), warn=False)
+    else:
+        try:
+            forced = int(choice)
+        except ValueError:
+            raise domain_mod.DomainError(f'--domain takes auto, env or a domain id, not {choice!r}') from None
+        claim = domain_mod.claim_forced(forced)
+        if claim.conflict:
+            notes.append(f'warning: ROS_DOMAIN_ID={forced} is in use on this machine ({claim.conflict}); '
+                         'the run goes on there, its nodes take only their own run\'s messages')
+    return claim, notes
+
+
+def node_environment(claim: domain_mod.DomainClaim) -> tuple[dict[str, str], list[str]]:
+    """The nodes' environment: the run's domain; discovery on this host unless the user chose."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(claim.domain))
+    notes = []
+    if not env.get('ROS_AUTOMATIC_DISCOVERY_RANGE'):
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        notes.append('ROS_AUTOMATIC_DISCOVERY_RANGE is unset: the nodes discover on this host only '
+                     '(LOCALHOST); export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST to reach them')
+    return env, notes
+
+
+def bag_outcome(bag: Path) -> str:
+    """The last line of a launch: where the bag is and that it reads, or that there is none."""
+    from hosm_ros.bag.reader import info
+    from hosm_ros.bag.writer import BagError
+    if not bag.exists():
+        return 'hosm launch: no bag was written'
+    try:
+        messages = info(bag).message_count
+    except BagError as exc:
+        return f'hosm launch: the bag {bag} cannot be read: {exc}'
+    return f'hosm launch: the bag {bag} is complete and readable ({messages} messages)'
+
+
 def main(args: argparse.Namespace) -> int:
+    # The handlers stay to the end: once the last line is out, a signal has nothing left to stop.
+    return _launch(args, Signals())
+
+
+def _launch(args: argparse.Namespace, signals: Signals) -> int:
+    """Check, claim a domain, start, wait, stop, report; a signal at any point ends it cleanly."""
     pdir = params_dir()
     try:
         scn = scenario_mod.load(scenario_mod.find(args.scenario, pdir), pdir)
@@ -224,6 +381,9 @@ def main(args: argparse.Namespace) -> int:
         return 2
     if args.duration is not None and not args.duration > 0:
         print('error: --duration must be > 0', file=sys.stderr)
+        return 2
+    if args.timeout is not None and not args.timeout >= 0:
+        print('error: --timeout must be >= 0 (0: none)', file=sys.stderr)
         return 2
     record = {**scn.record, 'enabled': False} if args.no_record else scn.record
     scn = dataclasses.replace(scn, duration=args.duration or scn.duration, record=record, mode=args.mode or scn.mode)
@@ -239,31 +399,55 @@ def main(args: argparse.Namespace) -> int:
     except BagError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
-    bag.parent.mkdir(parents=True, exist_ok=True)
-    stop = {'requested': False}
+    overrides = _overrides(args.set)
+    try:
+        claim, domain_notes = claim_domain(args.domain)
+    except (domain_mod.DomainError, OSError) as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    try:
+        return _run(args, signals, scn, bag, overrides, claim, domain_notes)
+    finally:
+        claim.release()
 
-    def request_stop(signum: int, frame: object) -> None:
-        stop['requested'] = True
 
-    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    print(f'hosm launch: {scn.name} ({scn.mode}, {scn.duration:g} s sim time), bag {bag}', flush=True)
-    run = Run(scn, bag, _overrides(args.set))
+def _run(args: argparse.Namespace, signals: Signals, scn: scenario_mod.Scenario, bag: Path,
+         overrides: dict[str, dict[str, object]], claim: domain_mod.DomainClaim, notes: list[str]) -> int:
+    """The run on its claimed domain, from the banner to the last line."""
+    recording = scn.record.get('enabled', True)
+    if signals.requested():
+        print('hosm launch: stopped before the run started; no bag was written', flush=True)
+        return signals.exit_code(1)
+    try:
+        bag.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f'error: cannot create the folder of bag {bag}: {exc.strerror}', file=sys.stderr)
+        return 2
+    env, env_notes = node_environment(claim)
+    timeout = default_timeout(scn, overrides) if args.timeout is None else args.timeout
+    run_id = f'{scn.name}-{secrets.token_hex(4)}'
+    print(f'hosm launch: {scn.name} ({scn.mode}, {scn.duration:g} s sim time), bag {bag if recording else "none"}')
+    limit = f'{timeout:.0f} s wall clock' if timeout else 'none'
+    print(f'hosm launch: run {run_id} on ROS_DOMAIN_ID={claim.domain}, time-out {limit}')
+    for note in notes + env_notes:
+        print(f'hosm launch: {note}', file=sys.stderr if note.startswith('warning') else sys.stdout)
+    sys.stdout.flush()
+    run = Run(scn, bag, overrides, env, run_id, signals.requested)
     wall = time.monotonic()
     try:
         run.start()
-        ok, why = run.wait(args.timeout, stop)
+        ok, why = run.wait(timeout)
     finally:
         problems = run.stop()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
     wall = time.monotonic() - wall
     print(f'hosm launch: {why} after {wall:.1f} s wall clock', flush=True)
     for problem in problems:
-        print(f'hosm launch: {problem}', file=sys.stderr)
-    if scn.record.get('enabled', True):
-        print(_bag_report(bag, summary=not args.no_summary))
-    if why == 'interrupted':
-        return 130
-    return 0 if ok and not problems else 1
-
-
+        print(f'hosm launch: {problem}', file=sys.stderr, flush=True)
+    if run.recorder_failed:
+        print(bag_outcome(bag), flush=True)
+        return RECORDER_CANNOT_START
+    if recording and (bag.exists() or not signals.requested()):   # a signal cuts it short; the last line comes
+        signals.interruptible(lambda: print(_bag_report(bag, summary=not args.no_summary), flush=True))
+    if signals.requested():
+        print(bag_outcome(bag) if recording else 'hosm launch: no bag was written (recording is off)', flush=True)
+    return signals.exit_code(0 if ok and not problems else 1)

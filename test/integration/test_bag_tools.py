@@ -98,7 +98,7 @@ def test_a_killed_recorder_loses_at_most_its_last_flush(spawn, probe, tmp_path):
     # the probe listens too: the plant waits for it, the controller and the recorder
     run = spawn([executable('hosm'), 'launch', 'motor_position', '--duration', '6', '--bag', str(bag),
                  '--set', 'recorder:flush_period=0.2', '--set', 'motor_plant:required_subscribers=3',
-                 '--timeout', '120'], 'launch')
+                 '--timeout', '120', '--domain', 'env'], 'launch')
     states = probe.collect(PlantState, '/plant/state')
     probe.spin_until(lambda: states and states[-1].step >= 2000, 60, 'two seconds of the run')
     recorder = [int(p) for p in subprocess.run(['pgrep', '-P', str(run.popen.pid), '-f', 'lib/hosm_ros/recorder'],

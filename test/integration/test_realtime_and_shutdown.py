@@ -55,7 +55,7 @@ def test_stopping_the_launcher_mid_run_leaves_a_finalised_bag(spawn, tmp_path, s
         assert run.popen.poll() is None, run.stderr[-2000:]
         time.sleep(0.1)
     code = run.stop(sig, timeout=30)
-    assert code == 130, run.stderr[-2000:]
+    assert code == 128 + sig, run.stderr[-2000:]
     assert 'Traceback' not in run.stdout + run.stderr
     assert (bag / 'metadata.yaml').is_file()
     states = read_states(bag)

@@ -127,7 +127,7 @@ class Running:
     def __init__(self, env, bag: Path, *options: str):
         self.bag = bag
         self.proc = subprocess.Popen([executable('hosm'), 'launch', 'motor_switching', '--bag', str(bag),
-                                      '--duration', '600', '--no-summary', *options],
+                                      '--duration', '600', '--no-summary', '--domain', 'env', *options],
                                      env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                      start_new_session=True)
 
