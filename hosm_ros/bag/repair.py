@@ -25,6 +25,7 @@ from mcap.exceptions import EndOfFile, McapError
 from mcap.records import Channel as McapChannel
 from mcap.records import Chunk, DataEnd, Footer, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
+from zstandard import ZstdError
 from rosbags.interfaces import Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
@@ -41,7 +42,7 @@ else:
 
 ZSTD_MAGIC = b'\x28\xb5\x2f\xfd'
 #: What a damaged chunk raises while it is decompressed, checked and split into records.
-_DAMAGED = (McapError, EndOfFile, ValueError, RuntimeError, EOFError, IndexError, OSError)
+_DAMAGED = (McapError, EndOfFile, ZstdError, ValueError, RuntimeError, EOFError, IndexError, OSError)
 
 @dataclass
 class Channel:

@@ -115,9 +115,11 @@ class Run:
 
     @property
     def dt(self) -> float:
-        if self.plant is None or len(self.plant.t) < 2:
-            return float('nan')
-        return float(np.median(np.diff(self.plant.t)))
+        """The sample time: the plant's step, else the controllers' (a bag without plant state)."""
+        times = [self.plant.t] if self.plant is not None else []
+        times += [c.t for c in self.controllers.values()]
+        steps = [np.diff(t) for t in times if len(t) >= 2]
+        return float(np.median(steps[0])) if steps else float('nan')
 
 
 class NoRunData(BagError):

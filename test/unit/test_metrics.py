@@ -1,6 +1,7 @@
 """Metrics against values computed by hand on synthetic signals."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -108,3 +109,70 @@ def test_progress_bar_stays_silent_for_a_short_operation_and_keeps_its_min_inter
     assert slow.getvalue().count('\r') <= 2, slow.getvalue()
     bar(1000, 1000)
     assert '1000/1000' in slow.getvalue()
+
+
+def _second_order(t, y0, r, wn=12.0, zeta=0.4):
+    """The step response from y0 to r of wn^2 / (s^2 + 2 zeta wn s + wn^2), from python-control."""
+    import control
+    _, y = control.step_response(control.tf([wn ** 2], [1, 2 * zeta * wn, wn ** 2]), T=t - t[0])
+    return y0 + (r - y0) * y
+
+
+def switching_run():
+    """khan steps the output 0 -> 1 (0..2 s), pid takes over the settled output at 2 s, and at
+    3 s steps it 1 -> 0.5 (until 4 s); pid's first command differs from khan's last by 0.3."""
+    from hosm_ros.bag.run_data import ControllerTrace, Run
+    n = 4000
+    t = np.arange(n) * DT
+    r = np.where(t < 3.0, 1.0, 0.5)
+    y = np.where(t < 3.0, _second_order(t, 0.0, 1.0), 0.0)
+    late = t >= 3.0
+    y[late] = _second_order(t[late], y[late.argmax() - 1], 0.5)
+    e = y - r
+    u_khan = 0.2 + 0.01 * np.sign(np.sin(300 * t))
+    u_pid = np.full(n, 0.5)
+    commands = {k: np.array([u_khan[k] if t[k] < 2.0 else u_pid[k]]) for k in range(n)}
+    trace = dict(t=t, step=np.arange(n), reference=r[:, None], error=e[:, None], s=e[:, None])
+    khan = ControllerTrace('/khan/status', 'khan', 'khan', active=t < 2.0, command=u_khan[:, None], **trace)
+    pid = ControllerTrace('/pid/status', 'pid', 'pid', active=t >= 2.0, command=u_pid[:, None], **trace)
+    return Run(Path('switching'), None, {'khan': khan, 'pid': pid}, commands), t, y, r, u_khan, u_pid
+
+
+def test_a_segment_that_starts_at_a_switch_gets_takeover_figures_not_step_figures():
+    run, t, y, r, u_khan, u_pid = switching_run()
+    rows = metrics.segments(run)
+    assert [(m.controller, m.kind) for m in rows] == [('khan', 'set point'), ('pid', 'switch'), ('pid', 'set point')]
+    switch = rows[1]
+    at = slice(2000, 3000)
+    # the step figures of a "step" of nearly zero would be noise divided by noise
+    assert metrics.overshoot_percent(y[at], float(y[1999]), 1.0) > 100.0 or abs(1.0 - y[1999]) < 1e-3
+    for name in ('rise_time', 'settling_time', 'overshoot_percent', 'step_size'):
+        assert math.isnan(getattr(switch, name)), name
+    assert switch.bump == pytest.approx(abs(u_pid[2000] - u_khan[1999]), abs=1e-12)
+    assert switch.iae == pytest.approx(np.sum(np.abs(y[at] - r[at])) * DT, rel=1e-12)
+    assert switch.ise == pytest.approx(np.sum((y[at] - r[at]) ** 2) * DT, rel=1e-12)
+    assert switch.sup_s_after_convergence == pytest.approx(np.max(np.abs(y[at] - r[at])), rel=1e-12)
+    assert switch.chattering_tv_per_s == 0.0, 'a constant command does not chatter'
+    assert math.isnan(rows[0].bump) and math.isnan(rows[2].bump)
+    table = metrics.format_table(rows)
+    assert 'switch' in table and 'no step to respond to' in table
+
+
+@pytest.mark.parametrize('row', [0, 2])
+def test_step_figures_agree_with_python_control_step_info(row):
+    """The set-point segments (0 -> 1 from the start, 1 -> 0.5 under pid) against
+    ``control.step_info`` on the same samples, normalised to a unit step."""
+    import control
+    run, t, y, r, _, _ = switching_run()
+    m = metrics.segments(run)[row]
+    at = slice(0, 2000) if row == 0 else slice(3000, 4000)
+    y0 = 0.0 if row == 0 else float(y[2999])
+    ref = float(r[at][0])
+    unit = (y[at] - y0) / (ref - y0)
+    expected = control.step_info(unit, T=t[at] - t[at][0], yfinal=1.0, SettlingTimeThreshold=0.02,
+                                 RiseTimeLimits=(0.1, 0.9))
+    assert m.kind == 'set point' and m.step_size == pytest.approx(ref - y0)
+    assert m.rise_time == pytest.approx(expected['RiseTime'], abs=DT)
+    assert m.settling_time == pytest.approx(expected['SettlingTime'], abs=DT)
+    assert m.overshoot_percent == pytest.approx(expected['Overshoot'], rel=1e-9)
+    assert m.overshoot_percent > 20.0, 'zeta = 0.4 overshoots by about 25 %'
