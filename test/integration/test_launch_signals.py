@@ -86,7 +86,7 @@ def aim(phase: str, fraction: float, launch, *, rng_timeout: float = 60.0) -> No
     elif phase == 'mid-run':
         wait_for(lambda: 'hosm launch: run ' in launch.stdout, launch, rng_timeout, 'banner')
         domain = int(re.search(r'ROS_DOMAIN_ID=(\d+)', launch.stdout).group(1))
-        step = int(100 + 1500 * fraction)
+        step = int(100 + 900 * fraction)
         from hosm_msgs.msg import PlantState
         probe = Probe(domain)
         try:
