@@ -320,11 +320,11 @@ def compare_figure(a: Run, b: Run, labels: tuple[str, str]) -> Figure:
                 axes[2].plot(c.t, _active(c, c.s[:, 0]), ls=ls, color=color, label=f'{label}: {c.name}')
                 tracked.append((ch.tracked, u.output(ch.tracked)))
                 first_input = run.plant.input_names[0] if run.plant is not None and run.plant.input_names else 'u'
-                inputs.append((first_input, u.input(first_input)))
+                inputs.append((f'{first_input} commanded', u.input(first_input)))
                 s_units.add(ch.s_unit)
         s_unit = s_units.pop() if len(s_units) == 1 else ''
         axes[0].set_ylabel(axis_label(tracked) or 'output [?]')
-        axes[1].set_ylabel(f'{axis_label(inputs) or "u [?]"} commanded')
+        axes[1].set_ylabel(axis_label(inputs) or 'u commanded [?]')
         axes[2].set_ylabel(f'sliding variable s {unit_text(s_unit) if s_unit else "[per run]"}')
         for ax, ttl in zip(axes, ('Output and reference', 'Control input', 'Sliding variable')):
             ax.set_title(ttl)

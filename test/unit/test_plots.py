@@ -124,7 +124,7 @@ def test_compare_figure_overlays_both_runs_in_distinct_colours(tmp_path):
     b = load(make_run(tmp_path / 'b', steps=300))
     fig = plots.compare_figure(a, b, ('a', 'b'))
     assert [ax.get_title() for ax in fig.axes] == ['Output and reference', 'Control input', 'Sliding variable']
-    assert [ax.get_ylabel() for ax in fig.axes][:2] == ['theta [V]', 'voltage [V] commanded']
+    assert [ax.get_ylabel() for ax in fig.axes][:2] == ['theta [V]', 'voltage commanded [V]']
     assert fig.axes[2].get_ylabel().startswith('sliding variable s [') and fig.axes[2].get_xlabel() == 'sim time [s]'
     for ax in fig.axes:
         labels = [line.get_label() for line in ax.get_lines()]
