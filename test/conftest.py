@@ -27,18 +27,33 @@ def pytest_configure(config):
     config.addinivalue_line('markers', 'ros: starts real ROS 2 nodes over DDS')
 
 
+def _claim_test_domain():
+    """The next domain of this session's sequence that no one on this machine uses, held (as
+    ``hosm launch`` holds its own) for the test: two test sessions, or a test and a launch,
+    never meet on one domain."""
+    from hosm_ros.domain import claim_forced
+    for _ in range(200):
+        claim = claim_forced(1 + next(_DOMAINS) % 200)
+        if claim.locked and not claim.conflict:
+            return claim
+        claim.release()
+    pytest.fail('no free ROS domain in 1..200 on this machine')
+
+
 @pytest.fixture
-def ros_env() -> dict[str, str]:
+def ros_env():
     """Environment for processes of one test: own ROS_DOMAIN_ID, discovery on localhost."""
+    claim = _claim_test_domain()
     env = dict(os.environ)
     env.update({
-        'ROS_DOMAIN_ID': str(1 + next(_DOMAINS) % 200),
+        'ROS_DOMAIN_ID': str(claim.domain),
         'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
         'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4',
         'PYTHONUNBUFFERED': '1',
         'RCUTILS_COLORIZED_OUTPUT': '0',
     })
-    return env
+    yield env
+    claim.release()
 
 
 def executable(name: str) -> str:
