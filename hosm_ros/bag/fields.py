@@ -29,11 +29,21 @@ Value = float | int | bool | str
 
 
 def _is_time(value: Any) -> bool:
-    return type(value).__name__ == 'builtin_interfaces__msg__Time' or (
-        is_dataclass(value) and set(_field_names(type(value))) == {'sec', 'nanosec'})
+    return _is_time_type(type(value))
+
+
+@lru_cache(maxsize=None)
+def _is_time_type(kind: type) -> bool:
+    return kind.__name__ == 'builtin_interfaces__msg__Time' or (
+        is_dataclass(kind) and set(_field_names(kind)) == {'sec', 'nanosec'})
+
+
+_PLAIN = (float, int, str, bool)
 
 
 def _scalar(value: Any) -> Value:
+    if type(value) in _PLAIN:
+        return value
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
     if isinstance(value, (int, np.integer)):
@@ -62,10 +72,10 @@ def flatten(msg: Any, prefix: str = '') -> dict[str, Value]:
         if hasattr(value, '__dataclass_fields__'):
             out.update(flatten(value, f'{key}.'))
         elif isinstance(value, (list, tuple, np.ndarray)):
-            if name.endswith('_names') and _paired(values, name[:-len('_names')]):
+            if name.endswith('_names') and name[:-len('_names')] in values and _paired(values, name[:-len('_names')]):
                 continue      # the names of a parallel value array: they are its column names
             items = value.tolist() if isinstance(value, np.ndarray) else value
-            if _paired(values, name):
+            if f'{name}_names' in values and _paired(values, name):
                 for label, item in zip(values[f'{name}_names'], items):
                     out[f'{key}.{label}'] = _scalar(item)
                 continue
@@ -143,6 +153,8 @@ def tables(path: str | Path, topics: Iterable[str],
 
 
 def _cell(value: Any) -> str:
+    if type(value) is float:
+        return '' if value != value else repr(value)
     if value is None:
         return ''
     if isinstance(value, (float, np.floating)):
@@ -159,8 +171,8 @@ def write_csv(table: Table, path: Path) -> None:
     with path.open('w', newline='', encoding='utf-8') as f:
         writer = csv.writer(f)
         writer.writerow(names)
-        for i in range(len(table.time)):
-            writer.writerow([_cell(c[i]) for c in columns])
+        for row in zip(*(c.tolist() for c in columns)):
+            writer.writerow([_cell(v) for v in row])
 
 
 def write_parquet(table: Table, path: Path) -> None:
