@@ -197,7 +197,8 @@ def segments(run: Run, band: float = 0.02, hf_cutoff: float = 50.0) -> list[Metr
     return sorted(out, key=lambda m: (m.start, m.controller, m.channel))
 
 
-COLUMNS = [('bump', 'bump |du|'), ('rise_time', 'rise [s]'), ('settling_time', 'settle [s]'), ('overshoot_percent', 'overshoot [%]'),
+COLUMNS = [('bump', 'bump |du|'), ('rise_time', 'rise [s]'), ('settling_time', 'settle [s]'),
+           ('overshoot_percent', 'overshoot [%]'),
            ('steady_state_error', 'ss error'), ('iae', 'IAE'), ('ise', 'ISE'), ('itae', 'ITAE'),
            ('control_energy', 'u^2 dt'), ('chattering_tv_per_s', 'TV(u)/s'),
            ('chattering_hf_fraction', 'HF share'), ('sup_s_after_convergence', 'sup|s|'),

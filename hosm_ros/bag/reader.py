@@ -206,7 +206,8 @@ def mcap_files(path: str | Path) -> list[Path]:
     path = Path(path)
     if path.is_file():
         return [path] if path.suffix == '.mcap' else []
-    meta = _yaml_mapping((path / 'metadata.yaml').read_text(encoding='utf-8')) if (path / 'metadata.yaml').is_file() else {}
+    meta_file = path / 'metadata.yaml'
+    meta = _yaml_mapping(meta_file.read_text(encoding='utf-8')) if meta_file.is_file() else {}
     if meta.get('storage_identifier') != 'mcap':
         return []
     return [path / str(name) for name in meta.get('relative_file_paths') or []]

@@ -376,5 +376,6 @@ def surface_unit(surface: str, tracked: str, output_units: dict[str, str]) -> st
     except ExpressionError:
         return ''
     one, two, zero = s([0.0, 0.0, 1.0]), s([0.0, 0.0, 2.0]), s([0.0, 0.0, 0.0])
-    linear = all(np.isfinite([one, two, zero])) and zero == 0.0 and one != 0.0 and abs(two - 2 * one) <= 1e-12 * abs(one)
+    linear = (all(np.isfinite([one, two, zero])) and zero == 0.0 and one != 0.0
+              and abs(two - 2 * one) <= 1e-12 * abs(one))
     return output_units.get(tracked, '') if linear else ''

@@ -79,7 +79,8 @@ def test_run_figure_texts_never_overlap_and_legends_stay_off_the_data(tmp_path):
     run = load(make_run(tmp_path / 'bag'))
     # three switches close together: their labels must go into rows, not on top of each other
     run.events = [Event(t, f'{a} -> {b}', 'switch', int(t * 1000), 'schedule', a, b, True, 0.0)
-                  for t, a, b in ((0.10, 'khan', 'pid'), (0.11, 'pid', 'super_twisting'), (0.12, 'super_twisting', 'khan'))]
+                  for t, a, b in ((0.10, 'khan', 'pid'), (0.11, 'pid', 'super_twisting'),
+                                  (0.12, 'super_twisting', 'khan'))]
     fig = plots.run_figure(run)
     renderer = _drawn(fig)
     texts = _texts(fig, renderer)
