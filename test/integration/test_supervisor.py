@@ -251,8 +251,9 @@ def test_killing_the_active_controller_makes_the_supervisor_fall_back(ros_env, p
 
 
 def test_a_controller_publishing_nan_is_never_passed_to_the_plant(ros_env, probe, running):
-    """The test's own node stands in as a controller 'fake' that answers with NaN from step 200
-    to 399; once it answers again it is re-activated by a request."""
+    """The test's own node stands in as a controller 'fake' of the run (it stamps the run id of
+    the states it answers) that answers with NaN from step 200 to 399; once it answers again it
+    is re-activated by a request."""
     from hosm_msgs.msg import ControlCommand, PlantState, SupervisorEvent
     from hosm_msgs.srv import SetActive
     from hosm_ros.nodes.common import DATA_QOS
@@ -262,7 +263,7 @@ def test_a_controller_publishing_nan_is_never_passed_to_the_plant(ros_env, probe
     def answer(state):
         if not state.final:
             value = float('nan') if 200 <= state.step < 400 else 0.0
-            pub.publish(ControlCommand(header=state.header, step=state.step, controller='fake',
+            pub.publish(ControlCommand(header=state.header, step=state.step, controller='fake', run_id=state.run_id,
                                        input_names=list(state.input_names), input=[value]))
 
     def set_active(request, response):

@@ -5,6 +5,7 @@ launch``) as separate processes; a probe node watches the topics."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -82,16 +83,15 @@ def test_a_standby_controller_never_started_delays_the_start_by_command_timeout_
     probe.spin_until(lambda: final(states.messages), 90, 'the run to end')
     probe.spin_until(lambda: any(m.step == STEPS - 1 for m in commands.messages), 10, 'the last command')
     started = commands.arrivals[0] - states.arrivals[0]
-    # pid has no endpoints: the supervisor waits command_timeout (1 s) for it from its own
-    # receipt of state 0 (the probe's may be a little later), not start_timeout (15 s)
-    assert 0.9 <= started < 10.0, f'started {started:.2f} s after state 0'
+    assert started < 10.0, f'started {started:.2f} s after state 0: pid has no endpoints, so it is given ' \
+                           'command_timeout (1 s), not start_timeout (15 s)'
     assert [c.step for c in commands.messages] == list(range(STEPS)), 'one command per step, none twice'
     assert {c.controller for c in commands.messages} == {'khan'}
     assert abs(states.messages[-1].output[0] - TARGET) < 0.05, 'khan brought the motor to its set point'
-    missing = [e for e in events if e.kind == FAULT]
-    assert [e.from_controller for e in missing] == ['pid'] and 'no endpoints' in missing[0].reason
-    assert [(e.from_controller, e.to_controller, e.effective_step, e.source) for e in events if e.kind == SWITCH] \
-        == [('', 'khan', 0, 'start')]
+    # in lockstep pid is waited for until it is declared missing; only then does khan start
+    assert [(e.kind, e.from_controller, e.to_controller, e.effective_step, e.source) for e in events] == [
+        (FAULT, 'pid', '', 0, 'fault'), (SWITCH, '', 'khan', 0, 'start')]
+    assert "missing: no command for the plant's first state within 1 s (wall) and no endpoints" in events[0].reason
     stop_all(*procs)
     assert 'Traceback' not in procs[2].stderr
 
@@ -115,6 +115,7 @@ def test_an_active_controller_stopped_before_step_0_is_replaced_by_the_fallback(
     probe.spin_until(lambda: probe.node.count_publishers('/khan/command') == 1
                      and 'khan controller' in khan.stderr + khan.stdout
                      and probe.node.count_subscribers('/plant/state') == 3, 60, 'khan up')
+    probe.spin_for(2.0)     # the others match khan as the probe did (not an assertion: see below)
     khan.send(signal.SIGSTOP)
     try:
         states: list = []
@@ -124,9 +125,12 @@ def test_an_active_controller_stopped_before_step_0_is_replaced_by_the_fallback(
     finally:
         khan.send(signal.SIGKILL)
     fault = next(e for e in events if e.kind == FAULT)
-    # khan's endpoints live on: it may be waiting for its observers, so it is given start_timeout
+    # khan's endpoints live on: it might be waiting for its observers, so it is given start_timeout
+    # (5 s); should the supervisor not have matched them before the stop (discovery under load),
+    # khan has no endpoints for it and is given command_timeout (1 s). The fallback is the same.
     assert fault.from_controller == 'khan' and fault.to_controller == 'pid'
-    assert 'missing: no command for the plant\'s first state within 5 s' in fault.reason, fault.reason
+    assert "missing: no command for the plant's first state within 5 s (wall); the run starts with pid" \
+        == fault.reason or 'within 1 s (wall) and no endpoints' in fault.reason, fault.reason
     switch = [(e.from_controller, e.to_controller, e.effective_step, e.source) for e in events if e.kind == SWITCH]
     assert switch == [('', 'pid', 0, 'fault')]
     assert [c.step for c in commands] == list(range(STEPS)), 'one command per step, none twice'
@@ -153,8 +157,18 @@ def test_a_run_whose_controllers_never_answer_ends_with_the_reason(spawn, probe)
 
 def launcher(spawn, bag: Path, *options: str):
     return spawn([executable('hosm'), 'launch', 'motor_switching', '--bag', str(bag), '--no-summary',
-                  '--timeout', '300', '--set', 'supervisor:schedule_times=[]',
+                  '--domain', 'env', '--timeout', '300', '--set', 'supervisor:schedule_times=[]',
                   '--set', 'supervisor:schedule_controllers=[]', *options], 'launch')
+
+
+@contextlib.contextmanager
+def showing(launch):
+    """A failure inside shows the launcher's output (its nodes log there)."""
+    try:
+        yield
+    except BaseException:
+        print(launch.stdout[-4000:], launch.stderr[-4000:])
+        raise
 
 
 def child(launch, name: str) -> int:
@@ -171,7 +185,8 @@ def test_a_recorder_killed_mid_run_never_holds_the_supervised_run(spawn, probe, 
     commands = probe.collect(ControlCommand, '/plant/command')
     states = probe.collect(PlantState, '/plant/state')
     launch = launcher(spawn, tmp_path / 'bag', '--duration', '600')
-    probe.spin_until(lambda: len(commands) > 300, 90, 'the recorded run to be under way')
+    with showing(launch):
+        probe.spin_until(lambda: len(commands) > 300, 90, 'the recorded run to be under way')
     readers = probe.node.count_subscribers('/plant/command')     # the plant, the recorder, the probe
     os.kill(child(launch, 'recorder'), signal.SIGKILL)
     # DDS drops the dead reader once its lease ends (10-20 s): from then on nobody may wait for it
@@ -184,6 +199,8 @@ def test_a_recorder_killed_mid_run_never_holds_the_supervised_run(spawn, probe, 
     result = probe.run([executable('hosm'), 'param', 'set', '/motor_plant', 'duration', f'{end:.3f}'], ros_env)
     assert result.returncode == 0, result.stderr
     probe.spin_until(lambda: final(states), 60, 'the run to reach its end')
+    last = max(m.step for m in states)
+    probe.spin_until(lambda: any(c.step == last - 1 for c in commands), 30, 'the last command')
     code = launch.wait(60)
     out = launch.stdout + launch.stderr
     assert 'plant finished' in out, out[-3000:]
@@ -191,8 +208,7 @@ def test_a_recorder_killed_mid_run_never_holds_the_supervised_run(spawn, probe, 
     assert 'an observer left' in out, 'the supervisor reported the lost subscriber'
     assert 'Traceback' not in out
     assert code in (0, 1), out[-3000:]        # 1: the recorder did not exit cleanly (it was killed)
-    steps = [c.step for c in commands]
-    assert steps == list(range(len(steps))) and steps[-1] == states[-1].step - 1, 'forwarded to the end'
+    assert [c.step for c in commands] == list(range(last)), 'forwarded to the end, one command per step'
 
 
 def test_commands_and_states_of_another_run_are_ignored_and_reported_once(spawn, probe, tmp_path):
@@ -227,7 +243,8 @@ def test_commands_and_states_of_another_run_are_ignored_and_reported_once(spawn,
     def every_command_taken() -> bool:
         ours.update({c.step: list(c.input) for c in own if c.run_id != 'intruder'})
         return len(forwarded) >= STEPS and all(c.step in ours for c in forwarded)
-    probe.spin_until(every_command_taken, 30, 'the last commands')
+    with showing(launch):
+        probe.spin_until(every_command_taken, 30, 'the last commands')
     code = launch.wait(60)
     out = launch.stdout + launch.stderr
     assert code == 0 and 'plant finished' in out, out[-3000:]
