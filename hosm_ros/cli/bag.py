@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -54,13 +53,14 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
     a.set_defaults(func=_reindex)
 
 
-def _report(make_text: Callable[[], str]) -> int:
-    """Print what ``make_text()`` returns; a bag that cannot be read is an error, not a traceback."""
+def _report(make_text: Callable[[], str], args: argparse.Namespace) -> int:
+    """Print what ``make_text()`` returns; a bag that cannot be read is one error line
+    (``hosm bag <action>: error: ...``, exit 1), not a traceback."""
+    from hosm_ros.cli.errors import CliError, report
     try:
         print(make_text())
     except (BagError, KeyError, RuntimeError) as exc:
-        print(f'error: {exc.args[0] if exc.args else exc}', file=sys.stderr)
-        return 1
+        return report(CliError(f'bag {args.action}', str(exc.args[0] if exc.args else exc)))
     return 0
 
 
@@ -87,12 +87,12 @@ def _info(args: argparse.Namespace) -> int:
             out += f'\nSwitch events:     {len(events)}'
             out += ''.join(f'\n  {e.t:10.4f} s  {e.text}' for e in events)
         return out
-    return _report(text)
+    return _report(text, args)
 
 
 def _summary(args: argparse.Namespace) -> int:
     from hosm_ros.bag.summary import format_summary, summarize
-    return _report(lambda: format_summary(summarize(args.bag)))
+    return _report(lambda: format_summary(summarize(args.bag)), args)
 
 
 def _signals(items: list[str]) -> list[tuple[str, str]]:
@@ -117,7 +117,7 @@ def _plot(args: argparse.Namespace) -> int:
         stem = Path(args.output) if args.output else _beside(args.bag, 'plots') / 'run'
         paths = plots.save(plots.run_figure(run, signals, extra), stem, args.format)
         return '\n'.join(f'wrote {p}' for p in paths)
-    return _report(text)
+    return _report(text, args)
 
 
 def _export(args: argparse.Namespace) -> int:
@@ -153,7 +153,7 @@ def _export(args: argparse.Namespace) -> int:
                 lines.append(f'wrote {path} ({len(table.time)} rows, {len(table.columns)} columns)')
         lines += [f'{topic}: no message, no file' for topic in topics if topic not in found]
         return '\n'.join(lines)
-    return _report(text)
+    return _report(text, args)
 
 
 def _metrics(args: argparse.Namespace) -> int:
@@ -163,7 +163,7 @@ def _metrics(args: argparse.Namespace) -> int:
         if args.csv:
             _write_metrics_csv(rows, Path(args.csv))
         return metrics.format_table(rows, f'metrics of {args.bag}')
-    return _report(text)
+    return _report(text, args)
 
 
 def _segments(path: str, run, what: str, band: float = 0.02, hf_cutoff: float = 50.0) -> list:
@@ -202,7 +202,7 @@ def _compare(args: argparse.Namespace) -> int:
         stem = Path(args.output) if args.output else _beside(args.bag_a, 'plots') / 'compare'
         lines += [f'wrote {p}' for p in plots.save(plots.compare_figure(a, b, (la, lb)), stem, args.format)]
         return '\n'.join(lines)
-    return _report(text)
+    return _report(text, args)
 
 
 def _diff(b, a):
@@ -216,4 +216,4 @@ def _reindex(args: argparse.Namespace) -> int:
         with Progress(f'recovering {Path(args.bag).name}', unit='B') as progress:
             report = reindex(Path(args.bag), Path(args.output) if args.output else None, progress)
         return report.describe()
-    return _report(text)
+    return _report(text, args)

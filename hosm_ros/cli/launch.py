@@ -21,6 +21,7 @@ import argparse
 import ctypes
 import dataclasses
 import os
+import re
 import secrets
 import shutil
 import signal
@@ -37,14 +38,26 @@ import yaml
 from hosm_ros import domain as domain_mod
 from hosm_ros import scenario as scenario_mod
 from hosm_ros.bag.selection import TopicSelection
-from hosm_ros.cli.run import executables
+from hosm_ros.cli import overrides as overrides_mod
+from hosm_ros.cli.errors import CliError, fail, unknown
+from hosm_ros.cli.run import PackageNotFound, executables
+
+VERB = 'launch'
 
 
 def add_parser(verbs: argparse._SubParsersAction) -> None:
-    p = verbs.add_parser('launch', help='run a scenario from params/scenarios and record it')
-    p.add_argument('scenario', help='scenario name (params/scenarios/<name>.yaml) or a path')
-    p.add_argument('--bag', help='bag directory to create (default: <bag-dir>/<scenario>_<time>)')
-    p.add_argument('--bag-dir', default='bags', help='folder for bags (default: ./bags)')
+    p = verbs.add_parser(VERB, help='run a scenario from params/scenarios and record it',
+                         description='Start the nodes of a scenario, run it, stop it and report; every '
+                                     'argument is checked before anything starts.')
+    arg = p.add_argument('scenario', nargs='?',
+                         help='scenario name (params/scenarios/<name>.yaml) or a path; hosm launch --list lists them')
+    arg.completer = scenario_completer
+    p.add_argument('--list', action='store_true',
+                   help='list the scenarios, one line each (name, plant model, description), and exit')
+    arg = p.add_argument('--bag', help='bag directory to create (default: <bag-dir>/<scenario>_<time>)')
+    arg.completer = _directories_completer()
+    arg = p.add_argument('--bag-dir', default='bags', help='folder for bags (default: ./bags)')
+    arg.completer = _directories_completer()
     p.add_argument('--timeout', type=float, default=None,
                    help='wall-clock limit in s (default: derived from the scenario; 0: none)')
     p.add_argument('--domain', default='auto', metavar='auto|env|N',
@@ -57,25 +70,101 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
                    help='override a node parameter, e.g. controller:u0=0.3 (repeatable)')
     p.add_argument('--no-record', action='store_true', help='run without the recorder (no bag)')
     p.add_argument('--no-summary', action='store_true', help='do not print the run summary')
-    p.set_defaults(func=main)
+    p.set_defaults(func=main, usage_error=p.error)
+
+
+def add_scenarios_parser(verbs: argparse._SubParsersAction) -> None:
+    """``hosm scenarios``: the same list as ``hosm launch --list``."""
+    p = verbs.add_parser('scenarios', help='list the scenarios hosm launch runs (as hosm launch --list)',
+                         description='List the scenarios of params/scenarios: name, plant model, description.')
+    p.set_defaults(func=lambda args: list_scenarios())
+
+
+def _directories_completer():
+    """argcomplete's completer of folder names (bags are folders), or None without argcomplete."""
+    try:
+        from argcomplete.completers import DirectoriesCompleter
+    except ImportError:
+        return None
+    return DirectoriesCompleter()
 
 
 def params_dir() -> Path:
-    from ament_index_python.packages import get_package_share_directory
-    return Path(get_package_share_directory('hosm_ros')) / 'params'
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    try:
+        return Path(get_package_share_directory('hosm_ros')) / 'params'
+    except (PackageNotFoundError, ValueError, OSError):
+        fail(VERB, "package 'hosm_ros' not found in the ament index; run `make setup` first")
+
+
+def scenario_names(pdir: Path) -> list[str]:
+    """Names of the scenarios in ``pdir/scenarios``."""
+    return sorted(p.stem for p in (pdir / 'scenarios').glob('*.yaml'))
+
+
+def scenario_completer(prefix: str, parsed_args: argparse.Namespace, **kwargs: object) -> list[str]:
+    """Completion of a scenario: its name (a path completes as the shell's files do)."""
+    try:
+        return scenario_names(params_dir())
+    except CliError:
+        return []
+
+
+def find_scenario(name_or_path: str, pdir: Path) -> Path:
+    """The scenario file; an unknown name is one line with the close matches (not every name)."""
+    candidate = Path(name_or_path)
+    looks_like_path = candidate.suffix in ('.yaml', '.yml') or len(candidate.parts) > 1
+    if looks_like_path and not candidate.is_file():
+        fail(VERB, f'no scenario file {name_or_path}')
+    if not looks_like_path and not (pdir / 'scenarios' / f'{name_or_path}.yaml').is_file():
+        fail(VERB, unknown('scenario', name_or_path, scenario_names(pdir), show_all=False)
+             + '; hosm launch --list lists them')
+    return scenario_mod.find(name_or_path, pdir)
+
+
+def _first_sentence(text: str, width: int = 110) -> str:
+    """A description on one line: its first sentence, cut at a word to ``width`` characters."""
+    line = ' '.join(text.split())
+    end = re.search(r'\.\s(?=[A-Z])', line)   # not at 'eq. 5.41'
+    line = line if end is None else line[:end.start() + 1]
+    return line if len(line) <= width else line[:width - 3].rsplit(' ', 1)[0] + '...'
+
+
+def scenario_row(path: Path, pdir: Path) -> tuple[str, str, str]:
+    """``(name, plant model, one-line description)`` of a scenario, or why it cannot be loaded."""
+    try:
+        scn = scenario_mod.load(path, pdir)
+    except scenario_mod.ScenarioError as exc:
+        return path.stem, '?', f'cannot be loaded: {exc}'
+    plant = {**scn.plant.file_parameters(), **scn.plant.parameters}
+    model = str(plant.get('model') or scenario_mod.PLANT_EXECUTABLES.get(scn.plant.executable, scn.plant.executable))
+    return scn.name, model, _first_sentence(scn.description) or '(no description)'
+
+
+def list_scenarios() -> int:
+    """``hosm launch --list``: one line per scenario (name, plant model, description), in columns."""
+    pdir = params_dir()
+    rows = [scenario_row(path, pdir) for path in sorted((pdir / 'scenarios').glob('*.yaml'))]
+    widths = [max((len(row[i]) for row in rows), default=0) for i in (0, 1)]
+    for name, model, description in rows:
+        print(f'{name:<{widths[0]}}  {model:<{widths[1]}}  {description}')
+    return 0
 
 
 def _overrides(items: list[str]) -> dict[str, dict[str, object]]:
-    result: dict[str, dict[str, object]] = {}
-    for item in items:
-        node, sep, rest = item.partition(':')
-        name, eq, value = rest.partition('=')
-        if not sep or not eq or not node or not name:
-            raise SystemExit(f'--set takes NODE:NAME=VALUE, not {item!r}')
-        if name == 'run_id':
-            raise SystemExit('--set cannot give run_id: hosm launch names each run itself')
-        result.setdefault(node, {})[name] = yaml.safe_load(value)
-    return result
+    try:
+        return overrides_mod.parse(items)
+    except overrides_mod.OverrideError as exc:
+        fail(VERB, str(exc))
+
+
+def recorder_selection(rec: dict[str, object]) -> TopicSelection:
+    """The topics the recorder takes with these parameters; a bad topic or pattern is a user error."""
+    try:
+        return TopicSelection.build(list(rec.get('topics', []) or []), str(rec.get('topic_regex', '')),
+                                    str(rec.get('exclude_regex', '')))
+    except (ValueError, TypeError) as exc:
+        fail(VERB, f'recorder: {exc}')
 
 
 class _QuotingDumper(yaml.SafeDumper):
@@ -131,30 +220,11 @@ class Run:
         return [str(exe), '--ros-args', '-r', f'__node:={name}', '--params-file', str(run_file)]
 
     def start(self) -> None:
-        exes = executables()
+        exes = executables()   # checked by check_run before the banner
         scn = self.scenario
-        for node in scn.nodes:
-            if node.executable not in exes:
-                raise SystemExit(f'scenario {scn.name}: no executable {node.executable!r} in hosm_ros')
-        unknown = set(self.overrides) - {n.name for n in scn.nodes} - {'recorder'}
-        if unknown:
-            raise SystemExit(f'--set names unknown node(s) {", ".join(sorted(unknown))}')
         if scn.record.get('enabled', True):
-            custom = [f'scenario={scn.name}', f'plant={scn.plant.name}',
-                      f'controllers={",".join(n.name for n in scn.controllers)}', f'mode={scn.mode}',
-                      f'run_id={self.run_id}']
-            rec = {'output': str(self.bag), 'custom_data': custom,
-                   'storage': scn.record.get('storage', 'mcap'),
-                   'compression': scn.record.get('compression', 'none'),
-                   'topics': list(scn.record.get('topics') or [])}
-            if not rec['topics']:
-                rec.pop('topics')
-            rec.update(self.overrides.get('recorder', {}))
-            try:
-                selection = TopicSelection.build(rec.get('topics', []), str(rec.get('topic_regex', '')),
-                                                 str(rec.get('exclude_regex', '')))
-            except ValueError as exc:
-                raise SystemExit(f'recorder: {exc}') from exc
+            rec = self.recorder_parameters()
+            selection = recorder_selection(rec)
             recorded, clock = selection.selects, rec.get('timestamps', 'sim') == 'sim' or selection.selects('/clock')
             self._spawn('recorder', self.command(exes['recorder'], 'recorder', rec))
         else:
@@ -171,6 +241,19 @@ class Run:
                 params[node.name] = {**mirror, **params[node.name]}
             params[node.name]['run_id'] = self.run_id
             self._spawn(node.name, self.command(exes[node.executable], node.name, params[node.name]))
+
+    def recorder_parameters(self) -> dict[str, object]:
+        """What the recorder is given: the scenario's record settings, then the --set overrides."""
+        scn = self.scenario
+        custom = [f'scenario={scn.name}', f'plant={scn.plant.name}',
+                  f'controllers={",".join(n.name for n in scn.controllers)}', f'mode={scn.mode}',
+                  f'run_id={self.run_id}']
+        rec = {'output': str(self.bag), 'custom_data': custom, 'storage': scn.record.get('storage', 'mcap'),
+               'compression': scn.record.get('compression', 'none'), 'topics': list(scn.record.get('topics') or [])}
+        if not rec['topics']:
+            rec.pop('topics')
+        rec.update(self.overrides.get('recorder', {}))
+        return rec
 
     def _spawn(self, name: str, cmd: list[str]) -> None:
         # Own session: a terminal's Ctrl-C reaches only the launcher, which stops the
@@ -367,44 +450,69 @@ def bag_outcome(bag: Path) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.list:
+        return list_scenarios()
+    if args.scenario is None:
+        args.usage_error('the following arguments are required: scenario (or --list)')
     # The handlers stay to the end: once the last line is out, a signal has nothing left to stop.
     return _launch(args, Signals())
 
 
-def _launch(args: argparse.Namespace, signals: Signals) -> int:
-    """Check, claim a domain, start, wait, stop, report; a signal at any point ends it cleanly."""
+def check_arguments(args: argparse.Namespace) -> tuple[scenario_mod.Scenario, Path, dict[str, dict[str, object]]]:
+    """Every argument, checked before anything is printed or started: the scenario, the
+    figures, the bag, each --set (node, form, parameter name) and the executables the run needs.
+    A problem is a one-line :class:`CliError`."""
     pdir = params_dir()
     try:
-        scn = scenario_mod.load(scenario_mod.find(args.scenario, pdir), pdir)
+        scn = scenario_mod.load(find_scenario(args.scenario, pdir), pdir)
     except scenario_mod.ScenarioError as exc:
-        print(f'error: {exc}', file=sys.stderr)
-        return 2
+        fail(VERB, str(exc))
     if args.duration is not None and not args.duration > 0:
-        print('error: --duration must be > 0', file=sys.stderr)
-        return 2
+        fail(VERB, f'--duration must be > 0, not {args.duration:g}')
     if args.timeout is not None and not args.timeout >= 0:
-        print('error: --timeout must be >= 0 (0: none)', file=sys.stderr)
-        return 2
+        fail(VERB, f'--timeout must be >= 0 (0: none), not {args.timeout:g}')
     record = {**scn.record, 'enabled': False} if args.no_record else scn.record
     scn = dataclasses.replace(scn, duration=args.duration or scn.duration, record=record, mode=args.mode or scn.mode)
     bag = Path(args.bag) if args.bag else Path(args.bag_dir) / f'{scn.name}_{datetime.now():%Y%m%d_%H%M%S}'
     if not args.bag and bag.resolve().parent != Path(args.bag_dir).resolve():
         # scenario.load refuses such names already; the bag folder is never made anywhere else
-        print(f'error: scenario {scn.path}: name: {scn.name!r} would put the bag outside {args.bag_dir}',
-              file=sys.stderr)
-        return 2
+        fail(VERB, f'scenario {scn.path}: name: {scn.name!r} would put the bag outside {args.bag_dir}')
     from hosm_ros.bag.writer import BagError, check_output
     try:
         check_output(bag)
     except BagError as exc:
-        print(f'error: {exc}', file=sys.stderr)
-        return 2
+        fail(VERB, str(exc))
     overrides = _overrides(args.set)
+    recording = scn.record.get('enabled', True)
+    try:
+        overrides_mod.check(scn, overrides, recording)
+    except overrides_mod.OverrideError as exc:
+        fail(VERB, str(exc))
+    if recording:
+        recorder_selection({'topics': list(scn.record.get('topics') or []), **overrides.get('recorder', {})})
+    _check_executables(scn)
+    return scn, bag, overrides
+
+
+def _check_executables(scn: scenario_mod.Scenario) -> None:
+    """Each node's executable (and the recorder's) is installed in hosm_ros."""
+    try:
+        exes = executables()
+    except PackageNotFound as exc:
+        fail(VERB, str(exc))
+    needed = [n.executable for n in scn.nodes] + (['recorder'] if scn.record.get('enabled', True) else [])
+    for exe in needed:
+        if exe not in exes:
+            fail(VERB, f'scenario {scn.name}: ' + unknown('executable', exe, exes, ' in hosm_ros'))
+
+
+def _launch(args: argparse.Namespace, signals: Signals) -> int:
+    """Check, claim a domain, start, wait, stop, report; a signal at any point ends it cleanly."""
+    scn, bag, overrides = check_arguments(args)
     try:
         claim, domain_notes = claim_domain(args.domain)
     except (domain_mod.DomainError, OSError) as exc:
-        print(f'error: {exc}', file=sys.stderr)
-        return 2
+        fail(VERB, str(exc))
     try:
         return _run(args, signals, scn, bag, overrides, claim, domain_notes)
     finally:
@@ -421,8 +529,7 @@ def _run(args: argparse.Namespace, signals: Signals, scn: scenario_mod.Scenario,
     try:
         bag.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        print(f'error: cannot create the folder of bag {bag}: {exc.strerror}', file=sys.stderr)
-        return 2
+        fail(VERB, f'cannot create the folder of bag {bag}: {exc.strerror}')
     env, env_notes = node_environment(claim)
     timeout = default_timeout(scn, overrides) if args.timeout is None else args.timeout
     run_id = f'{scn.name}-{secrets.token_hex(4)}'

@@ -171,7 +171,7 @@ def test_every_verb_says_why_a_bag_without_a_run_gives_nothing(bags, tmp_path, n
         argv += ['-o', str(tmp_path / 'out')]
     code, out, err = hosm_bag(verb, *argv)
     assert code == 1 and not out, out
-    assert err.startswith('error: ') and err.count('\n') == 1, err
+    assert err.startswith(f'hosm bag {verb}: error: ') and err.count('\n') == 1, err
     if verb == 'export':
         reasons = {'empty': 'holds no topic: nothing to export',
                    'before_step_0': 'no message on /controller/status, /plant/state'}
@@ -270,8 +270,7 @@ def test_reindex_recovers_the_complete_chunks_of_a_cut_file(cut, tmp_path):
 def test_a_bag_whose_recorder_was_killed_is_sent_to_reindex(tmp_path):
     """No close, so no metadata.yaml; what the OS had of the open file stays, as after a SIGKILL."""
     killed = tmp_path / 'killed'
-    writer = write_run(killed, steps=500, flush_every=100)
-    writer._writer.storage.bio.flush()
+    write_run(killed, steps=500, flush_every=100)
     for verb in ('info', *VERBS):
         code, out, err = hosm_bag(verb, *([str(killed)] * (2 if verb == 'compare' else 1)))
         assert code == 1 and f'hosm bag reindex {killed}' in err, (verb, err)

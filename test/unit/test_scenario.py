@@ -206,8 +206,9 @@ def test_unknown_scenario_lists_the_available_ones():
     ('duration: 1\n  nodes: [{executable: motor_plant}, {executable: controller, name: 2nd}]',
      ": nodes[1].name: '2nd' is not a valid ROS node name"),
 ])
-def test_hosm_launch_refuses_a_bad_scenario_with_one_line_and_exit_2(tmp_path, entries, line):
-    """Through the real command: nothing starts, no bag folder is made, no traceback."""
+def test_hosm_launch_refuses_a_bad_scenario_with_one_line_and_exit_1(tmp_path, entries, line):
+    """Through the real command: nothing starts, no bag folder is made, no traceback; a user
+    error exits 1 with ``hosm launch: error: ...`` (ros2cli's convention, see hosm --help)."""
     import os
 
     from conftest import hosm
@@ -215,8 +216,8 @@ def test_hosm_launch_refuses_a_bad_scenario_with_one_line_and_exit_2(tmp_path, e
     nodes = '' if 'nodes:' in entries else '\n  nodes: [{executable: motor_plant}]'
     path.write_text(f'scenario:\n  {entries}{nodes}\n')
     result = hosm('launch', str(path), '--bag-dir', str(tmp_path / 'bags'), env=dict(os.environ))
-    assert result.returncode == 2, result.stdout + result.stderr
-    assert result.stderr.startswith(f'error: scenario {path}{line}'), result.stderr
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert result.stderr.startswith(f'hosm launch: error: scenario {path}{line}'), result.stderr
     assert result.stderr.count('\n') == 1 and not result.stdout, result.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ['bad.yaml']      # no bags/ folder
     assert not list(tmp_path.parent.glob('escape_*'))                      # nor one where ../../ leads
