@@ -137,8 +137,8 @@ def _ends_as_mcap(file: Path) -> bool:
 def _mcap_file_info(file: Path) -> BagInfo:
     """A bag of one MCAP file, from its summary section (statistics, channels, schemas).
 
-    The run's custom data comes from the rosbag2 metadata the file embeds, or else from the
-    metadata.yaml of the bag folder the file belongs to.
+    The run's custom data and the ROS distro come from the rosbag2 metadata record the file
+    embeds (custom data, else from the metadata.yaml of the bag folder the file belongs to).
     """
     if not _starts_as_mcap(file):
         msg = f'{file} is not a bag: it does not start as an MCAP file does (no MCAP magic)'
@@ -151,8 +151,7 @@ def _mcap_file_info(file: Path) -> BagInfo:
         with file.open('rb') as f:
             reader = make_reader(f)
             summary = reader.get_summary()
-            embedded = next((m.metadata.get('serialized_metadata', '') for m in reader.iter_metadata()
-                             if m.name == 'rosbag2'), '')
+            record = next((m.metadata for m in reader.iter_metadata() if m.name == 'rosbag2'), {})
     except (McapError, OSError, ValueError, KeyError) as exc:
         msg = f'cannot read bag {file}: {exc}'
         raise BagError(msg) from exc
@@ -167,10 +166,12 @@ def _mcap_file_info(file: Path) -> BagInfo:
         key = (channel.topic, schema.name if schema else '')
         counts[key] = counts.get(key, 0) + stats.channel_message_counts.get(cid, 0)
         formats[key] = channel.message_encoding
-    meta = _yaml_mapping(embedded)
+    meta = _yaml_mapping(record.get('serialized_metadata', ''))
     custom = meta.get('custom_data') or _folder_custom_data(file)
+    # rosbag2's MCAP plugin keeps the distro under ROS_DISTRO; rosbags and hosm_ros in the metadata too
+    distro = str(meta.get('ros_distro') or record.get('ROS_DISTRO') or '')
     count = stats.message_count
-    return BagInfo(file, (file.name,), file.stat().st_size, 'mcap', str(meta.get('ros_distro') or ''),
+    return BagInfo(file, (file.name,), file.stat().st_size, 'mcap', distro,
                    stats.message_start_time if count else 0, stats.message_end_time if count else 0, count,
                    tuple(TopicSummary(topic, msgtype, n, formats[(topic, msgtype)])
                          for (topic, msgtype), n in sorted(counts.items())),

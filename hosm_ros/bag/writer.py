@@ -2,29 +2,53 @@
 
 A bag is a folder with one storage file per split (``<name>_0.mcap``, ``<name>_1.mcap``,
 ...) and a ``metadata.yaml`` written when the bag is closed, as ``ros2 bag record`` makes
-them. Each split is written by rosbags in a hidden folder and moved into place when it is
-complete. ``flush()`` puts everything received so far on disk (MCAP: closes the pending
-chunk; sqlite3: commits), so a killed recorder loses at most what came after the last
-flush, and ``hosm bag reindex`` recovers the rest.
+them; each storage file is written under its final name from the start, as rosbag2 does.
+
+MCAP files are written with the ``mcap`` library's ``Writer``: profile ``ros2``, ``ros2msg``
+schemas with the installed ``.msg`` text (:mod:`hosm_ros.bag.definitions`), channels with
+``offered_qos_profiles`` and ``topic_type_hash`` as rosbag2's MCAP plugin writes them, a CRC
+on every chunk, on the data section and on the summary, and at the end a ``rosbag2``
+metadata record: ``serialized_metadata`` (the bag's metadata as metadata.yaml holds it:
+final file names, ``ros_distro``, the run's ``custom_data``) and ``ROS_DISTRO``. sqlite3
+files are written in rosbag2's sqlite3 schema 4 with Python's sqlite3 (per-message zstd
+for ``compression: zstd``, as rosbag2's ``message`` mode). rosbags gives the type hashes and
+the QoS dump and reads the bags; it does not write them.
+
+``flush()`` puts everything received so far on disk (MCAP: closes the pending chunk;
+sqlite3: commits), so a killed recorder loses at most what came after the last flush, and
+``hosm bag reindex`` recovers the rest.
 """
 
 from __future__ import annotations
 
 import os
-import shutil
-from collections.abc import Mapping, Sequence
+import re
+import sqlite3
+import sys
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import lru_cache
+from importlib import metadata as dist_metadata
 from io import StringIO
 from pathlib import Path
+from typing import BinaryIO, Protocol
 
-from rosbags.interfaces import Connection, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
+from mcap.writer import Writer as McapWriter
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2.metadata import dump_qos_v9
 from ruamel.yaml import YAML
 
+from hosm_ros.bag.definitions import ros2msg_definition
 from hosm_ros.bag.typestore import TypestoreError, typestore_with
 
-STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+if sys.version_info >= (3, 14):
+    from compression import zstd
+else:
+    from backports import zstd
+
+STORAGES = ('mcap', 'sqlite3')
 SUFFIX = {'mcap': '.mcap', 'sqlite3': '.db3'}
 COMPRESSIONS = ('none', 'zstd')
 
@@ -69,12 +93,49 @@ def check_output(path: Path) -> None:
         raise BagError(msg)
 
 
+@lru_cache(maxsize=1)
+def ros_distro() -> str:
+    """The ROS 2 distribution the bags are written with: ``$ROS_DISTRO`` of a sourced install,
+    else the one the installed rclpy wheel names (``ros-kilted-rclpy``), else ``unknown``."""
+    if os.environ.get('ROS_DISTRO'):
+        return os.environ['ROS_DISTRO']
+    for dist in dist_metadata.distributions():
+        found = re.fullmatch(r'ros[-_]([a-z]+)[-_]rclpy', (dist.metadata['Name'] or '').lower())
+        if found:
+            return found.group(1)
+    return 'unknown'
+
+
+def _library() -> str:
+    """What the MCAP header names as its writer: this package, then the mcap library."""
+    try:
+        version = dist_metadata.version('hosm_ros')
+    except dist_metadata.PackageNotFoundError:
+        version = 'unknown'
+    return f'hosm_ros {version}; {LIBRARY_IDENTIFIER}'
+
+
+def _yaml_text(data: object) -> str:
+    """Block-style YAML, as rosbag2 and rosbags write metadata and QoS profiles."""
+    yaml = YAML(typ='safe')
+    yaml.default_flow_style = False
+    text = StringIO()
+    yaml.dump(data, text)
+    return text.getvalue()
+
+
 @dataclass
 class _Topic:
     msgtype: str
     qos: tuple[QosInfo, ...]
-    digest: str = ''
+    msgdef: str
+    digest: str
     count: int = 0
+
+    @property
+    def qos_yaml(self) -> str:
+        """The offered QoS profiles as rosbag2 stores them beside the topic (a YAML list)."""
+        return _yaml_text(dump_qos_v9([q.to_rosbags() for q in self.qos])).strip()
 
 
 @dataclass
@@ -85,13 +146,149 @@ class _Split:
     count: int
 
 
+class _StorageFile(Protocol):
+    """One storage file of a bag, open for writing."""
+
+    def add_topic(self, topic: str, info: _Topic) -> None: ...
+    def write(self, topic: str, timestamp_ns: int, data: bytes) -> None: ...
+    def size(self) -> int: ...
+    def flush(self) -> None: ...
+    def close(self, serialized_metadata: str, distro: str) -> None: ...
+
+
+#: Bytes a Message record adds to its data (opcode, length, channel, sequence, two times).
+_MESSAGE_RECORD = 1 + 8 + 2 + 4 + 8 + 8
+
+
+class _McapFile:
+    """An MCAP file as rosbag2's MCAP plugin writes it, with every CRC the format has."""
+
+    CHUNK_SIZE = 1 << 20
+
+    def __init__(self, path: Path, compression: str):
+        self.path = path
+        self._file: BinaryIO = path.open('xb')
+        self._mcap = McapWriter(self._file, chunk_size=self.CHUNK_SIZE,
+                                compression=CompressionType.ZSTD if compression == 'zstd' else CompressionType.NONE,
+                                enable_crcs=True, enable_data_crcs=True)
+        self._mcap.start(profile='ros2', library=_library())
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._written = self._file.tell()     # bytes handed to the file (chunks closed so far)
+        self._pending = 0                     # bytes of messages in the chunk in progress
+
+    def add_topic(self, topic: str, info: _Topic) -> None:
+        if info.msgtype not in self._schemas:
+            self._schemas[info.msgtype] = self._mcap.register_schema(info.msgtype, 'ros2msg', info.msgdef.encode())
+        self._channels[topic] = self._mcap.register_channel(
+            topic, 'cdr', self._schemas[info.msgtype],
+            {'offered_qos_profiles': info.qos_yaml, 'topic_type_hash': info.digest})
+
+    def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
+        self._mcap.add_message(self._channels[topic], log_time=timestamp_ns, data=data, publish_time=timestamp_ns)
+        position = self._file.tell()
+        if position != self._written:         # the chunk was full and went to the file
+            self._written, self._pending = position, 0
+        else:
+            self._pending += len(data) + _MESSAGE_RECORD
+
+    def size(self) -> int:
+        """The file so far and the chunk in progress (uncompressed)."""
+        return self._written + self._pending
+
+    def flush(self) -> None:
+        self._mcap.flush()
+        self._written, self._pending = self._file.tell(), 0
+
+    def close(self, serialized_metadata: str, distro: str) -> None:
+        self._mcap.flush()           # the last chunk first: the metadata record follows every message
+        self._mcap.add_metadata('rosbag2', {'serialized_metadata': serialized_metadata, 'ROS_DISTRO': distro})
+        self._mcap.finish()
+        self._file.close()
+
+
+@contextmanager
+def _as_os_error() -> Iterator[None]:
+    """sqlite3's I/O failures (a full disk, a file too large) as the OSError the MCAP file raises."""
+    try:
+        yield
+    except sqlite3.OperationalError as exc:
+        raise OSError(f'sqlite3: {exc}') from exc
+
+
+class _Sqlite3File:
+    """A ``.db3`` file in rosbag2's sqlite3 schema 4 (the one ``ros2 bag`` writes since Iron)."""
+
+    SCHEMA = """
+    CREATE TABLE schema(schema_version INTEGER PRIMARY KEY, ros_distro TEXT NOT NULL);
+    CREATE TABLE metadata(id INTEGER PRIMARY KEY, metadata_version INTEGER NOT NULL, metadata TEXT NOT NULL);
+    CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL,
+                        serialization_format TEXT NOT NULL, offered_qos_profiles TEXT NOT NULL,
+                        type_description_hash TEXT NOT NULL);
+    CREATE TABLE message_definitions(id INTEGER PRIMARY KEY, topic_type TEXT NOT NULL, encoding TEXT NOT NULL,
+                                     encoded_message_definition TEXT NOT NULL, type_description_hash TEXT NOT NULL);
+    CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL, timestamp INTEGER NOT NULL,
+                          data BLOB NOT NULL);
+    CREATE INDEX timestamp_idx ON messages (timestamp ASC);
+    """
+
+    def __init__(self, path: Path, compression: str, distro: str):
+        self.path = path
+        if path.exists():
+            msg = f'{path} exists already'
+            raise FileExistsError(msg)
+        self._db = sqlite3.connect(path)
+        self._db.executescript(self.SCHEMA)
+        self._db.execute('INSERT INTO schema(schema_version, ros_distro) VALUES (4, ?)', (distro,))
+        self._compress = compression == 'zstd'
+        self._ids: dict[str, int] = {}
+        self._types: set[str] = set()
+        self._uncommitted = 0
+
+    def add_topic(self, topic: str, info: _Topic) -> None:
+        if info.msgtype not in self._types:
+            self._db.execute('INSERT INTO message_definitions (topic_type, encoding, encoded_message_definition, '
+                             'type_description_hash) VALUES (?, ?, ?, ?)',
+                             (info.msgtype, 'ros2msg', info.msgdef, info.digest))
+            self._types.add(info.msgtype)
+        cursor = self._db.execute('INSERT INTO topics (name, type, serialization_format, offered_qos_profiles, '
+                                  'type_description_hash) VALUES (?, ?, ?, ?, ?)',
+                                  (topic, info.msgtype, 'cdr', info.qos_yaml, info.digest))
+        self._ids[topic] = int(cursor.lastrowid)
+
+    def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
+        blob = zstd.compress(data) if self._compress else data
+        with _as_os_error():
+            self._db.execute('INSERT INTO messages (topic_id, timestamp, data) VALUES (?, ?, ?)',
+                             (self._ids[topic], timestamp_ns, blob))
+        self._uncommitted += len(blob)
+
+    def size(self) -> int:
+        """The database file and what the open transaction adds to it."""
+        return self.path.stat().st_size + self._uncommitted
+
+    def flush(self) -> None:
+        with _as_os_error():
+            self._db.commit()
+        self._uncommitted = 0
+
+    def close(self, serialized_metadata: str, distro: str) -> None:
+        with _as_os_error():
+            self._db.execute('INSERT INTO metadata (metadata_version, metadata) VALUES (?, ?)',
+                             (9, serialized_metadata))
+            self._db.commit()
+        self._db.close()
+
+
 class BagWriter:
     """A rosbag2 writer that takes serialized CDR messages topic by topic.
 
-    ``storage``: ``mcap`` (default; chunked and indexed, profile ros2, ros2msg schemas) or
+    ``storage``: ``mcap`` (default; chunked and indexed, profile ros2, ros2msg schemas, CRCs) or
     ``sqlite3``. ``compression``: ``zstd`` compresses MCAP chunks (the file stays indexed)
-    or, for sqlite3, each message. ``max_bytes`` / ``max_duration_ns`` (0: no limit) start a
-    new split when the current one reaches that size or span of timestamps.
+    or, for sqlite3, each message. ``custom_data``: the run's key/value pairs (scenario,
+    run id, ...), kept in metadata.yaml and inside every storage file. ``max_bytes`` /
+    ``max_duration_ns`` (0: no limit) start a new split when the current one reaches that
+    size or span of timestamps.
     """
 
     def __init__(self, path: str | Path, storage: str = 'mcap', compression: str = 'none',
@@ -111,13 +308,13 @@ class BagWriter:
             raise BagError(msg) from exc
         self.storage = storage
         self.compression = compression
-        self.custom_data = dict(custom_data or {})
+        self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
+        self.distro = ros_distro()
         self.max_bytes = max_bytes
         self.max_duration_ns = max_duration_ns
         self.topics: dict[str, _Topic] = {}
         self.splits: list[_Split] = []
         self.closed = False
-        self._connections: dict[str, Connection] = {}
         self._open_split()
 
     @property
@@ -125,60 +322,37 @@ class BagWriter:
         return {name: t.count for name, t in self.topics.items()}
 
     # -- splits -----------------------------------------------------------------------------
-    def _part_dir(self, index: int) -> Path:
-        return self.path / f'.{self.path.name}_{index}'
-
     def _open_split(self) -> None:
-        index = len(self.splits)
-        writer = Writer(self._part_dir(index), version=9, storage_plugin=STORAGES[self.storage])
-        if self.compression == 'zstd':
-            mode = CompressionMode.STORAGE if self.storage == 'mcap' else CompressionMode.MESSAGE
-            writer.set_compression(mode, CompressionFormat.ZSTD)
+        name = f'{self.path.name}_{len(self.splits)}{SUFFIX[self.storage]}'
         try:
-            writer.open()
-        except (WriterError, OSError) as exc:
+            if self.storage == 'mcap':
+                self._file: _StorageFile = _McapFile(self.path / name, self.compression)
+            else:
+                self._file = _Sqlite3File(self.path / name, self.compression, self.distro)
+        except (OSError, sqlite3.Error) as exc:
             msg = f'cannot create bag {self.path}: {exc}'
             raise BagError(msg) from exc
-        self._writer = writer
-        self._connections = {}
-        self.splits.append(_Split(f'{self.path.name}_{index}{SUFFIX[self.storage]}', 2**63 - 1, 0, 0))
-        for topic in self.topics:
-            self._connect(topic)
+        self.splits.append(_Split(name, 2**63 - 1, 0, 0))
+        for topic, info in self.topics.items():
+            self._file.add_topic(topic, info)
 
     def _close_split(self) -> None:
-        index = len(self.splits) - 1
-        part = self._part_dir(index)
-        self._writer.close()
-        (part / f'{part.name}{SUFFIX[self.storage]}').replace(self.path / self.splits[-1].name)
-        shutil.rmtree(part)
-
-    def _split_size(self) -> int:
-        storage = self._writer.storage
-        if self.storage == 'mcap':
-            return storage.bio.tell() + storage.chunk.bio.tell()
-        return storage.path.stat().st_size
+        """Finish the current file, with the bag's metadata as it stands (every split so far)."""
+        self._file.close(_yaml_text(self._metadata()).strip(), self.distro)
 
     # -- topics and messages ----------------------------------------------------------------
     def add_topic(self, topic: str, msgtype: str, qos: Sequence[QosInfo] = ()) -> None:
+        """Record ``topic``: its definition (the installed .msg text) and type hash go in the bag."""
         if topic in self.topics:
             return
-        self.topics[topic] = _Topic(msgtype, tuple(qos))
         try:
-            self._connect(topic)
-        except BagError:
-            del self.topics[topic]
-            raise
-
-    def _connect(self, topic: str) -> None:
-        info = self.topics[topic]
-        try:
-            store = typestore_with([info.msgtype])
+            digest = typestore_with([msgtype]).hash_rihs01(msgtype)
+            msgdef = ros2msg_definition(msgtype)
         except TypestoreError as exc:
             raise BagError(str(exc)) from exc
-        conn = self._writer.add_connection(topic, info.msgtype, typestore=store, serialization_format='cdr',
-                                           offered_qos_profiles=[q.to_rosbags() for q in info.qos])
-        info.digest = conn.digest
-        self._connections[topic] = conn
+        info = _Topic(msgtype, tuple(qos), msgdef, digest)
+        self._file.add_topic(topic, info)
+        self.topics[topic] = info
 
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
         split = self.splits[-1]
@@ -186,23 +360,17 @@ class BagWriter:
             self._close_split()
             self._open_split()
             split = self.splits[-1]
-        self._writer.write(self._connections[topic], timestamp_ns, data)
+        self._file.write(topic, timestamp_ns, data)
         self.topics[topic].count += 1
         split.count += 1
         split.start, split.end = min(split.start, timestamp_ns), max(split.end, timestamp_ns)
-        if self.max_bytes and self._split_size() >= self.max_bytes:
+        if self.max_bytes and self._file.size() >= self.max_bytes:
             self._close_split()
             self._open_split()
 
     def flush(self) -> None:
         """Put every message written so far on disk."""
-        storage = self._writer.storage
-        if self.storage == 'mcap':
-            if storage.chunk.bio.tell():
-                storage.close_chunk()
-            storage.bio.flush()
-        else:
-            storage.conn.commit()
+        self._file.flush()
 
     def close(self) -> None:
         """Finalise the bag: close the last split and write metadata.yaml."""
@@ -210,14 +378,18 @@ class BagWriter:
             return
         self.closed = True
         self._close_split()
-        self._write_metadata()
+        text = _yaml_text({'rosbag2_bagfile_information': self._metadata()})
+        tmp = self.path / 'metadata.yaml.tmp'
+        tmp.write_text(text, encoding='utf-8')
+        tmp.replace(self.path / 'metadata.yaml')
 
-    def _write_metadata(self) -> None:
+    def _metadata(self) -> dict:
+        """rosbag2 metadata (version 9) of the splits written so far, under their final names."""
         splits = [s for s in self.splits if s.count] or self.splits[:1]
         start = min((s.start for s in splits if s.count), default=0)
         end = max((s.end for s in splits if s.count), default=0)
         message_mode = self.compression == 'zstd' and self.storage == 'sqlite3'
-        info = {
+        return {
             'version': 9,
             'storage_identifier': self.storage,
             'relative_file_paths': [s.name for s in self.splits],
@@ -236,13 +408,6 @@ class BagWriter:
                        'starting_time': {'nanoseconds_since_epoch': s.start if s.count else 0},
                        'duration': {'nanoseconds': max(0, s.end - s.start) if s.count else 0},
                        'message_count': s.count} for s in self.splits],
-            'custom_data': self.custom_data or None,
-            'ros_distro': 'rosbags',
+            'custom_data': dict(self.custom_data) or None,
+            'ros_distro': self.distro,
         }
-        yaml = YAML(typ='safe')
-        yaml.default_flow_style = False
-        text = StringIO()
-        yaml.dump({'rosbag2_bagfile_information': info}, text)
-        tmp = self.path / 'metadata.yaml.tmp'
-        tmp.write_text(text.getvalue(), encoding='utf-8')
-        tmp.replace(self.path / 'metadata.yaml')

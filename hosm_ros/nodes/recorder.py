@@ -1,6 +1,6 @@
 """Recorder node: every topic of the run (or a chosen list) into a rosbag2 bag.
 
-Messages are taken serialized (no decoding) and written with rosbags; bag timestamps are
+Messages are taken serialized (no decoding) and written with :class:`BagWriter`; bag timestamps are
 sim time at reception: the time of the last /clock message recorded (or wall time with
 ``timestamps: wall``). The bag is created at start (a bad path is refused at once)
 and finalised when the node stops: on SIGINT/SIGTERM it first drains what has arrived.
@@ -43,7 +43,8 @@ class RecorderSettings:
     flush_period: float = param(1.0, unit='s (wall)', doc='put what was received on disk this often; '
                                 'a killed recorder loses at most this much', min=0.0, min_exclusive=True,
                                 read_only=True)
-    custom_data: tuple[str, ...] = param([], doc='key=value pairs stored in metadata.yaml', read_only=True)
+    custom_data: tuple[str, ...] = param([], doc='key=value pairs stored in metadata.yaml and in every storage '
+                                         'file (the run: scenario, run id, ...)', read_only=True)
     timestamps: str = param('sim', doc='bag timestamps: sim (the last /clock recorded, like ros2 bag '
                             '--use-sim-time) or wall (system time)', choices=('sim', 'wall'), read_only=True)
     discovery_period: float = param(0.1, unit='s (wall)', doc='how often to look for new topics',

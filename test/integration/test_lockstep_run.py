@@ -8,7 +8,6 @@ from pathlib import Path
 import pytest
 import yaml
 from rosbags.highlevel import AnyReader
-from rosbags.rosbag2 import Reader
 
 from conftest import executable, hosm
 
@@ -35,9 +34,14 @@ def launch(bag: Path, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
 
 
 def raw_messages(bag: Path) -> dict[str, list[bytes]]:
+    """The CDR of every message, with its run id blanked: each run has its own, the rest must repeat."""
+    from dataclasses import replace
     out: dict[str, list[bytes]] = {}
-    with Reader(bag) as reader:
+    with AnyReader([bag]) as reader:
         for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            if hasattr(msg, 'run_id'):
+                raw = reader.typestore.serialize_cdr(replace(msg, run_id=''), conn.msgtype)
             out.setdefault(conn.topic, []).append(bytes(raw))
     return out
 
@@ -133,7 +137,38 @@ def test_hosm_bag_info_reports_topics_and_counts(two_runs, ros_env):
     assert 'Storage id:        mcap' in result.stdout
     assert 'Topic: /plant/state' in result.stdout and f'Count: {STEPS + 1}' in result.stdout
     assert 'scenario:          motor_position' in result.stdout
+    from hosm_ros.bag.writer import ros_distro
+    assert f'ROS Distro:        {ros_distro()}' in result.stdout and ros_distro() not in ('rosbags', 'unknown')
     assert executable('hosm')
+
+
+def test_the_mcap_file_holds_the_run_metadata_and_checks_its_crcs(two_runs):
+    """The rosbag2 record inside the file: final name, distro, the run's custom data; every CRC verified."""
+    from mcap.reader import make_reader
+    from mcap.records import Chunk, DataEnd
+    from mcap.stream_reader import StreamReader
+    bag, _ = two_runs[0]
+    folder = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    (mcap_file,) = bag.glob('*.mcap')
+    assert folder['relative_file_paths'] == [mcap_file.name] and not mcap_file.name.startswith('.')
+    with mcap_file.open('rb') as f:
+        reader = make_reader(f, validate_crcs=True)
+        (record,) = [m.metadata for m in reader.iter_metadata() if m.name == 'rosbag2']
+        count = sum(1 for _ in reader.iter_messages())          # every chunk checked against its CRC
+        f.seek(0)
+        records = list(StreamReader(f, emit_chunks=True, validate_crcs=True).records)
+    meta = yaml.safe_load(record['serialized_metadata'])
+    assert meta['relative_file_paths'] == [mcap_file.name]
+    assert meta['ros_distro'] == record['ROS_DISTRO'] == folder['ros_distro'] not in ('rosbags', 'unknown', '')
+    assert meta['custom_data'] == folder['custom_data']
+    assert meta['custom_data']['scenario'] == 'motor_position' and meta['custom_data']['mode'] == 'lockstep'
+    from hosm_ros.bag.reader import messages
+    first_state = next(m for _, _, m in messages(bag, ['/plant/state']))
+    assert meta['custom_data']['run_id'] == first_state.run_id != ''
+    assert count == meta['message_count'] == folder['message_count'] > 4 * STEPS
+    chunks = [r for r in records if isinstance(r, Chunk)]
+    (end,) = [r for r in records if isinstance(r, DataEnd)]
+    assert chunks and all(c.uncompressed_crc for c in chunks) and end.data_section_crc
 
 
 def test_launch_refuses_a_bad_override_and_promotes_integers(ros_env, tmp_path):

@@ -60,6 +60,8 @@ def test_round_trip(tmp_path, storage, compression):
     # the definitions travel in the bag: a reader with only the core types decodes it
     with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_KILTED)) as reader:
         assert {c.msgtype for c in reader.connections} == {STATE, STATUS}
+        decoded = [reader.deserialize(raw, c.msgtype).step for c, _, raw in reader.messages()]
+    assert sorted(decoded) == sorted([*range(200), *range(200)])
     run = summarize(path)
     assert run.steps == 199
     ends = [(s.reference, round(s.final_error, 6)) for s in run.segments['controller']]
@@ -113,8 +115,6 @@ def test_an_abandoned_bag_is_recovered_up_to_the_last_flush(tmp_path, storage):
         if k == 1999:
             writer.flush()
     # the process dies here: no close, no metadata.yaml, the last 1000 messages never flushed
-    if storage == 'mcap':
-        writer._writer.storage.bio.flush()   # what the OS had of the open file
     with pytest.raises(BagError, match='hosm bag reindex'):
         info(path)
     report = reindex(path)
@@ -139,3 +139,100 @@ def test_splits_by_duration_and_size_make_one_bag(tmp_path):
         assert len(bag.files) > 3 and all((path / f).is_file() for f in bag.files)
         assert [m.step for _, _, m in messages(path, ['/plant/state'])] == list(range(500))
         assert not [p for p in path.iterdir() if p.name.startswith('.')], 'no split left in progress'
+
+
+def _embedded(mcap_file):
+    """The rosbag2 metadata record of an MCAP file, its header, and its summary; CRCs checked."""
+    from mcap.reader import make_reader
+    with mcap_file.open('rb') as f:
+        reader = make_reader(f, validate_crcs=True)
+        records = [m.metadata for m in reader.iter_metadata() if m.name == 'rosbag2']
+        for _ in reader.iter_messages():
+            pass                                  # every chunk read, its CRC checked
+        return records, reader.get_header(), reader.get_summary()
+
+
+def test_each_mcap_file_holds_the_bag_metadata_under_its_final_name_with_crcs(tmp_path):
+    import yaml
+    from mcap.records import DataEnd
+    from mcap.stream_reader import StreamReader
+    from hosm_ros.bag.writer import ros_distro
+    store = typestore_with([STATE])
+    path = tmp_path / 'run'
+    writer = BagWriter(path, 'mcap', 'zstd', {'scenario': 'unit', 'run_id': 'r1'}, max_bytes=60_000)
+    writer.add_topic('/plant/state', STATE, [RELIABLE])
+    for k in range(600):
+        writer.write('/plant/state', k * 1_000_000, bytes(store.serialize_cdr(state(store, k, k), STATE)))
+    writer.close()
+    folder = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert ros_distro() not in ('', 'rosbags', 'unknown') and folder['ros_distro'] == ros_distro()
+    names = folder['relative_file_paths']
+    assert len(names) > 1 and all(not n.startswith('.') for n in names)
+    for i, name in enumerate(names):
+        (record,), header, summary = _embedded(path / name)
+        assert record['ROS_DISTRO'] == ros_distro()
+        meta = yaml.safe_load(record['serialized_metadata'])
+        assert meta['relative_file_paths'] == names[:i + 1], 'the files so far, under their final names'
+        assert meta['ros_distro'] == ros_distro() and meta['custom_data'] == {'scenario': 'unit', 'run_id': 'r1'}
+        assert meta['files'][-1]['message_count'] == folder['files'][i]['message_count'] > 0
+        assert header.profile == 'ros2' and header.library.startswith('hosm_ros ')
+        assert summary.chunk_indexes
+        with (path / name).open('rb') as f:
+            chunks = [r for r in StreamReader(f, emit_chunks=True).records if hasattr(r, 'uncompressed_crc')]
+            f.seek(0)
+            (end,) = [r for r in StreamReader(f).records if isinstance(r, DataEnd)]
+        assert chunks and all(c.uncompressed_crc != 0 for c in chunks), 'every chunk has its CRC'
+        assert end.data_section_crc != 0, 'the data section has its CRC'
+        channel = next(iter(summary.channels.values()))
+        assert channel.metadata['topic_type_hash'] == folder['topics_with_message_count'][0]['topic_metadata'][
+            'type_description_hash']
+        assert 'reliability: reliable' in channel.metadata['offered_qos_profiles']
+    assert f'ROS Distro:        {ros_distro()}' in format_info(info(path))
+    assert f'ROS Distro:        {ros_distro()}' in format_info(info(path / names[0]))
+
+
+def test_a_damaged_chunk_fails_its_crc(tmp_path):
+    """The CRCs are real: one flipped byte inside a chunk is caught by a reader that checks."""
+    from mcap.stream_reader import CRCValidationError
+    store = typestore_with([STATE])
+    path = tmp_path / 'bag'
+    writer = BagWriter(path, 'mcap', 'none')
+    writer.add_topic('/plant/state', STATE, [RELIABLE])
+    for k in range(200):
+        writer.write('/plant/state', k, bytes(store.serialize_cdr(state(store, k, k), STATE)))
+    writer.close()
+    file = path / info(path).files[0]
+    _, _, summary = _embedded(file)
+    chunk = summary.chunk_indexes[0]
+    data = bytearray(file.read_bytes())
+    data[chunk.chunk_start_offset + chunk.chunk_length - 100] ^= 0xFF    # a byte of the last message's data
+    file.write_bytes(bytes(data))
+    with pytest.raises(CRCValidationError, match='crc validation failed in Chunk'):
+        _embedded(file)
+
+
+def test_sqlite3_bags_name_the_distro_and_hold_their_metadata(tmp_path):
+    import sqlite3
+    import yaml
+    from hosm_ros.bag.writer import ros_distro
+    store = typestore_with([STATE])
+    path = tmp_path / 'db'
+    writer = BagWriter(path, 'sqlite3', 'zstd', {'scenario': 'unit'})
+    writer.add_topic('/plant/state', STATE, [RELIABLE])
+    for k in range(20):
+        writer.write('/plant/state', k, bytes(store.serialize_cdr(state(store, k, k), STATE)))
+    writer.close()
+    db = sqlite3.connect(path / 'db_0.db3')
+    try:
+        assert db.execute('SELECT schema_version, ros_distro FROM schema').fetchall() == [(4, ros_distro())]
+        (version, text), = db.execute('SELECT metadata_version, metadata FROM metadata').fetchall()
+        (encoding, definition), = db.execute('SELECT encoding, encoded_message_definition FROM message_definitions')
+    finally:
+        db.close()
+    meta = yaml.safe_load(text)
+    assert version == 9 and meta['relative_file_paths'] == ['db_0.db3'] and meta['custom_data'] == {'scenario': 'unit'}
+    assert meta['compression_mode'] == 'message' and encoding == 'ros2msg' and 'MSG: std_msgs/Header' in definition
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_KILTED)) as reader:
+        steps = [reader.deserialize(raw, c.msgtype).step for c, _, raw in reader.messages()]
+    assert steps == list(range(20))
+    assert f'ROS Distro:        {ros_distro()}' in format_info(info(path))
