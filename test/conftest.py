@@ -7,6 +7,7 @@ import os
 import random
 import signal
 import subprocess
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -57,7 +58,9 @@ def ros_env():
 
 
 def executable(name: str) -> str:
-    """A node executable where `ros2 run` finds it (lib/hosm_ros), or the hosm command."""
+    """A node executable where `ros2 run` finds it (lib/hosm_ros), or the hosm command (bin/, on PATH)."""
+    if name == 'hosm':
+        return str(Path(sys.prefix) / 'bin' / 'hosm')
     from hosm_ros.cli.run import executables
     return str(executables()[name])
 

@@ -43,10 +43,13 @@ def test_colcon_build_installs_where_ros_tools_look(tmp_path, ros_env):
                  'hosm_ros/share/hosm_ros/params/scenarios/motor_position.yaml',
                  'hosm_msgs/share/hosm_msgs/msg/PlantState.msg'):
         assert (install / path).exists(), path
+    # the hosm command in bin/ (on PATH), not among the package's executables (ros2 pkg executables)
+    assert (install / 'hosm_ros/bin/hosm').is_file() and not (install / 'hosm_ros/lib/hosm_ros/hosm').exists()
     bag = tmp_path / 'bag'
     script = (f'source {install}/setup.bash && '
               f'{sys.executable} -c "{CHECK_IMPORTS}" && '
-              f'{install}/hosm_ros/lib/hosm_ros/hosm launch motor_position --duration 0.2 --bag {bag} --timeout 60')
+              f'test "$(command -v hosm)" = {install}/hosm_ros/bin/hosm && '   # on PATH from setup.bash
+              f'hosm launch motor_position --duration 0.2 --bag {bag} --timeout 60')
     env.pop('AMENT_PREFIX_PATH', None)
     run = subprocess.run(['bash', '-c', script], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]

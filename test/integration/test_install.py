@@ -26,10 +26,12 @@ def test_ament_index_knows_both_packages():
 
 def test_executables_are_in_lib_hosm_ros(ros_env):
     lib = Path(sys.prefix) / 'lib' / 'hosm_ros'
-    for name in (*NODES, 'hosm'):
+    for name in NODES:
         assert (lib / name).is_file(), name
+    # the hosm command is on PATH (bin/), not one of the package's executables (ros2 pkg executables)
+    assert not (lib / 'hosm').exists() and (Path(sys.prefix) / 'bin' / 'hosm').is_file()
     result = hosm('run', 'no_such_node', env=ros_env)
-    assert result.returncode != 0
+    assert result.returncode == 1
     assert 'no executable' in result.stderr and 'motor_plant' in result.stderr
 
 
