@@ -270,8 +270,7 @@ def test_reindex_recovers_the_complete_chunks_of_a_cut_file(cut, tmp_path):
 def test_a_bag_whose_recorder_was_killed_is_sent_to_reindex(tmp_path):
     """No close, so no metadata.yaml; what the OS had of the open file stays, as after a SIGKILL."""
     killed = tmp_path / 'killed'
-    writer = write_run(killed, steps=500, flush_every=100)
-    writer._writer.storage.bio.flush()
+    write_run(killed, steps=500, flush_every=100)
     for verb in ('info', *VERBS):
         code, out, err = hosm_bag(verb, *([str(killed)] * (2 if verb == 'compare' else 1)))
         assert code == 1 and f'hosm bag reindex {killed}' in err, (verb, err)
