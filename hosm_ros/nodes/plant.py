@@ -69,8 +69,8 @@ class PlantNodeSettings:
                                  'subscribers before step 0, then start with a warning (0: wait for ever)',
                                  min=0.0, max=3600.0)
     stall_timeout: float = param(20.0, unit='s (wall)', doc='lockstep (and realtime before its first command): '
-                                 'end the run when the awaited command has not come for this long (0: never)',
-                                 min=0.0, max=86400.0)
+                                 'end the run when the awaited command has not come for this long, for step 0 '
+                                 'this plus start_timeout (0: never)', min=0.0, max=86400.0)
 
 
 NODE_SCHEMA = Schema.from_dataclass(PlantNodeSettings)
@@ -279,6 +279,10 @@ class PlantNode(HosmNode):
     def _stalled(self) -> bool:
         """The awaited command has not come within ``stall_timeout``: end the run, say why."""
         limit = self.settings.stall_timeout
+        if self.sim.k == 0 and limit:
+            # step 0: the controllers and the supervisor may still wait for their own observers
+            # (their start_timeout) before they answer for the first time
+            limit += self.settings.start_timeout
         if not limit or time.monotonic() - self._awaiting_since <= limit:
             return False
         self._ending = (f'stalled: no command for step {self.sim.k} within {limit:g} s (wall); the run ends '
