@@ -10,7 +10,9 @@ participant is made. The ``hosm`` command and every node call :func:`prepare` at
 from __future__ import annotations
 
 import os
+import re
 import sys
+from importlib import metadata
 from pathlib import Path
 
 
@@ -38,3 +40,15 @@ def prepare() -> None:
     """Everything a process needs before ``rclpy.init``: the ament prefix and the DDS defaults."""
     ensure_ament_prefix()
     ensure_dds_profile()
+
+
+def ros_distro() -> str:
+    """The ROS 2 distribution: ``$ROS_DISTRO`` of a sourced install, else the one the
+    installed rclpy wheel names (``ros-kilted-rclpy``), else ``unknown``."""
+    if os.environ.get('ROS_DISTRO'):
+        return os.environ['ROS_DISTRO']
+    for dist in metadata.distributions():
+        found = re.fullmatch(r'ros[-_]([a-z]+)[-_]rclpy', (dist.metadata['Name'] or '').lower())
+        if found:
+            return found.group(1)
+    return 'unknown'

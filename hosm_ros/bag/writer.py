@@ -22,7 +22,6 @@ sqlite3: commits), so a killed recorder loses at most what came after the last f
 from __future__ import annotations
 
 import os
-import re
 import sqlite3
 import sys
 from collections.abc import Iterator, Mapping, Sequence
@@ -42,6 +41,7 @@ from ruamel.yaml import YAML
 
 from hosm_ros.bag.definitions import ros2msg_definition
 from hosm_ros.bag.typestore import TypestoreError, typestore_with
+from hosm_ros.environment import ros_distro
 
 if sys.version_info >= (3, 14):
     from compression import zstd
@@ -94,18 +94,6 @@ def check_output(path: Path) -> None:
 
 
 @lru_cache(maxsize=1)
-def ros_distro() -> str:
-    """The ROS 2 distribution the bags are written with: ``$ROS_DISTRO`` of a sourced install,
-    else the one the installed rclpy wheel names (``ros-kilted-rclpy``), else ``unknown``."""
-    if os.environ.get('ROS_DISTRO'):
-        return os.environ['ROS_DISTRO']
-    for dist in dist_metadata.distributions():
-        found = re.fullmatch(r'ros[-_]([a-z]+)[-_]rclpy', (dist.metadata['Name'] or '').lower())
-        if found:
-            return found.group(1)
-    return 'unknown'
-
-
 def _library() -> str:
     """What the MCAP header names as its writer: this package, then the mcap library."""
     try:

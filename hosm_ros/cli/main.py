@@ -69,20 +69,6 @@ shell completion (argcomplete), in bash or zsh:
 """
 
 
-def ros_distro() -> str:
-    """The ROS 2 distribution: ``$ROS_DISTRO`` of a sourced install, else the one the
-    installed rclpy wheel names (``ros-kilted-rclpy``), else ``unknown``."""
-    import re
-    from importlib import metadata
-    if os.environ.get('ROS_DISTRO'):
-        return os.environ['ROS_DISTRO']
-    for dist in metadata.distributions():
-        found = re.fullmatch(r'ros[-_]([a-z]+)[-_]rclpy', (dist.metadata['Name'] or '').lower())
-        if found:
-            return found.group(1)
-    return 'unknown'
-
-
 def version_text() -> str:
     """``hosm <version of hosm_ros> (ROS 2 <distro>)``, the answer to ``hosm --version``."""
     from importlib import metadata
@@ -90,6 +76,7 @@ def version_text() -> str:
         version = metadata.version('hosm_ros')
     except metadata.PackageNotFoundError:
         version = 'unknown (hosm_ros is not installed)'
+    from hosm_ros.environment import ros_distro
     return f'hosm {version} (ROS 2 {ros_distro()}, Python {sys.version.split()[0]})'
 
 

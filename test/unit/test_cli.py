@@ -10,6 +10,7 @@ import pytest
 
 from hosm_ros import scenario as scenario_mod
 from hosm_ros.cli import errors, launch, main, overrides
+from hosm_ros.environment import ros_distro
 
 PARAMS = Path(__file__).resolve().parents[2] / 'params'
 
@@ -85,7 +86,7 @@ def test_every_verb_and_sub_verb_has_help_and_bag_paths_complete_as_bags():
 def test_version_names_the_package_version_and_the_ros_distro():
     text = main.version_text()
     assert text.startswith(f"hosm {metadata.version('hosm_ros')} (ROS 2 ")
-    assert main.ros_distro() in text and main.ros_distro() != 'unknown'
+    assert ros_distro() in text and ros_distro() != 'unknown'
 
 
 def test_the_epilog_documents_the_exit_codes():
