@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import ctypes
 import dataclasses
+import json
 import os
 import re
 import secrets
@@ -222,11 +223,11 @@ class Run:
     def start(self) -> None:
         exes = executables()   # checked by check_run before the banner
         scn = self.scenario
-        if scn.record.get('enabled', True):
-            rec = self.recorder_parameters()
+        record = scn.record.get('enabled', True)
+        rec = self.recorder_parameters() if record else {}
+        if record:
             selection = recorder_selection(rec)
             recorded, clock = selection.selects, rec.get('timestamps', 'sim') == 'sim' or selection.selects('/clock')
-            self._spawn('recorder', self.command(exes['recorder'], 'recorder', rec))
         else:
             recorded, clock = (lambda topic: False), False
         params = {node.name: {**node.file_parameters(), **node.parameters,
@@ -240,6 +241,13 @@ class Run:
             if node.role == 'controller':
                 params[node.name] = {**mirror, **params[node.name]}
             params[node.name]['run_id'] = self.run_id
+        if record:
+            # the bag says how the run was configured: every node's parameters as it was given them
+            rec['custom_data'] = [*rec['custom_data'], *(
+                f'parameters.{name}={json.dumps(values, sort_keys=True, separators=(",", ":"))}'
+                for name, values in params.items())]
+            self._spawn('recorder', self.command(exes['recorder'], 'recorder', rec))
+        for node in scn.nodes:
             self._spawn(node.name, self.command(exes[node.executable], node.name, params[node.name]))
 
     def recorder_parameters(self) -> dict[str, object]:

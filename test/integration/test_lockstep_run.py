@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 from pathlib import Path
 
@@ -106,6 +107,10 @@ def test_metadata_is_version_9_mcap_with_offered_qos(two_runs):
     assert meta['version'] == 9
     assert meta['storage_identifier'] == 'mcap'
     assert meta['custom_data']['scenario'] == 'motor_position'
+    plant = json.loads(meta['custom_data']['parameters.motor_plant'])   # the run's configuration, in the bag
+    controller = json.loads(meta['custom_data']['parameters.controller'])
+    assert plant['duration'] == pytest.approx(meta['duration']['nanoseconds'] * 1e-9)
+    assert controller['algorithm'] == 'khan' and controller['run_id'] == meta['custom_data']['run_id']
     topics = {t['topic_metadata']['name']: t for t in meta['topics_with_message_count']}
     qos = topics['/plant/state']['topic_metadata']['offered_qos_profiles']
     assert qos and qos[0]['reliability'] == 'reliable' and qos[0]['durability'] == 'volatile'
