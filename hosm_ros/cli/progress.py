@@ -31,7 +31,7 @@ class Progress:
             return
         if self._bar is None:
             self._bar = tqdm(total=total, desc=self.label, file=self.stream, mininterval=self.min_interval,
-                             delay=self.delay, unit=self.unit, dynamic_ncols=True, leave=True)
+                             delay=self.delay, unit=self.unit, leave=True)
         if total != self._bar.total:
             self._bar.total = total
         self._bar.update(min(done, total) - self._bar.n)
