@@ -321,6 +321,7 @@ def units(run: Run) -> Units:
     model_type, params_type = MODELS[name]
     mirrored = next((p for p in run.parameters.values() if p.get('plant_model') == name), {})
     values = {k.removeprefix('plant.'): v for k, v in mirrored.items() if k.startswith('plant.')}
+    values = values or launched_parameters(run, run.custom_data.get('plant', ''))
     try:
         model = model_type(Schema.from_dataclass(params_type).build(params_type, values))
     except (SchemaError, TypeError, ValueError):
@@ -332,12 +333,25 @@ def units(run: Run) -> Units:
 def surfaces(run: Run, controller: str) -> tuple[str, ...]:
     """The sliding surface of each channel of ``controller`` (its ``surfaces`` parameter), or ().
 
-    From the bag's /parameter_events; a bag whose recorder joined after the controllers
-    declared their parameters has none, and then the scenario the bag names (custom data
-    ``scenario``) is asked, as its files are now.
+    From the bag's /parameter_events, else the parameters the launcher recorded in the bag's
+    custom data; a bag with neither (a recorder that joined late, an older launcher) asks the
+    scenario the bag names (custom data ``scenario``), as its files are now.
     """
-    value = run.parameters.get(controller, {}).get('surfaces') or _scenario_parameter(run, controller, 'surfaces')
+    value = (run.parameters.get(controller, {}).get('surfaces') or launched_parameters(run, controller).get('surfaces')
+             or _scenario_parameter(run, controller, 'surfaces'))
     return tuple(str(v) for v in value) if isinstance(value, (list, tuple)) else ()
+
+
+def launched_parameters(run: Run, node: str) -> dict[str, Any]:
+    """The parameters the launcher gave ``node``, as the bag's custom data keeps them
+    (``parameters.<node>``: JSON); {} for a bag without them."""
+    import json
+    text = run.custom_data.get(f'parameters.{node}', '') if node else ''
+    try:
+        values = json.loads(text) if text else {}
+    except ValueError:
+        return {}
+    return values if isinstance(values, dict) else {}
 
 
 def _scenario_parameter(run: Run, node: str, name: str) -> Any:
