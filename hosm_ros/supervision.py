@@ -22,7 +22,8 @@ rules it follows, so that they are tested offline:
 
 The start, decided here: the run starts with ``active_controller`` (empty: the first) at step
 0. A controller that does not answer the plant's state 0 is *missing*, and no longer waited
-for, after ``command_timeout`` if it has no DDS endpoints (never started, killed), after
+for, after ``command_timeout`` (at least ``DISCOVERY_GRACE``, 5 s, for discovery) if it has no
+DDS endpoints (never started, killed), after
 ``start_timeout`` if it has (a controller waits for its own observers before its first
 answer; one stopped with SIGSTOP keeps its endpoints and never answers); both counted from
 state 0, or from the moment the supervisor's observers listen if that is later. If the one to
@@ -45,6 +46,10 @@ from typing import Any
 
 from plant_sim.schema import Constraint, Schema, param
 
+
+#: Wall-clock seconds a controller without endpoints in this node's graph is still waited for
+#: at the start (its endpoints may not be discovered yet), when ``command_timeout`` is shorter.
+DISCOVERY_GRACE = 5.0
 
 class ControllerState(enum.Enum):
     """Where one supervised controller stands (``SupervisorStatus.STATE_*`` in the status)."""
@@ -312,7 +317,9 @@ class Board:
         with SIGSTOP keeps its endpoints and never answers: it is missing then too)."""
         def given_up(name: str) -> bool:
             if not has_endpoints(name):
-                return waited > command_timeout
+                # DDS discovery between two processes can take seconds on a loaded machine: a
+                # controller the plant already sees may not be in this node's graph yet
+                return waited > max(command_timeout, DISCOVERY_GRACE)
             return bool(start_timeout) and waited > max(start_timeout, command_timeout)
         return [c for c in self.unanswered_at_start() if given_up(c)]
 

@@ -230,10 +230,13 @@ def test_a_controller_missing_at_the_start_is_not_waited_for_and_the_next_one_st
 
 
 def test_without_endpoints_a_controller_is_missing_after_command_timeout_with_them_after_start_timeout():
+    from hosm_ros.supervision import DISCOVERY_GRACE
     board = answered(Board(['khan', 'pid', 'st'], 'khan', dt=1e-3), 'st')
     up = {'khan', 'st'}.__contains__          # khan's process is there (waiting for its observers, or stopped)
     assert board.missing_at_start(0.5, up, command_timeout=1.0, start_timeout=30.0) == []
-    assert board.missing_at_start(1.5, up, command_timeout=1.0, start_timeout=30.0) == ['pid']
+    assert board.missing_at_start(1.5, up, command_timeout=1.0, start_timeout=30.0) == [], \
+        'endpoints may not be discovered yet: at least DISCOVERY_GRACE'
+    assert board.missing_at_start(DISCOVERY_GRACE + 0.5, up, command_timeout=1.0, start_timeout=30.0) == ['pid']
     assert board.missing_at_start(29.0, up, command_timeout=1.0, start_timeout=30.0) == ['pid']
     assert board.missing_at_start(31.0, up, command_timeout=1.0, start_timeout=30.0) == ['khan', 'pid']
     assert board.missing_at_start(1e6, up, command_timeout=1.0, start_timeout=0.0) == ['pid'], '0: for ever'
