@@ -48,9 +48,18 @@ class ParamSpec:
     min_exclusive: bool = False
     choices: tuple[str, ...] = ()
     read_only: bool = False
+    #: A ``double_array`` with one value per channel, where one number stands for every
+    #: channel: it takes a number or a list (ROS: a dynamically typed double or double array).
+    per_channel: bool = False
+
+    def coerce(self, value: Any) -> Any:
+        """``value`` as this parameter's schema value where that loses nothing (see :func:`coerce`)."""
+        return coerce(self.kind, value)
 
     def check(self, value: Any) -> str | None:
         """Return why ``value`` is refused, or None when it is acceptable."""
+        if self.per_channel and (isinstance(value, (str, bytes, bool)) or not isinstance(value, Sequence)):
+            return f'{self.name} must be a number or a list of numbers (one per channel), not {value!r}'
         if self.kind in ('double', 'integer'):
             return self._check_number(value)
         if self.kind == 'bool':
@@ -103,12 +112,68 @@ class Constraint(NamedTuple):
     hard: bool = True
 
 
+def _number(value: Any) -> Any:
+    """An int as a float, and a number written as text (``'1e-05'``, ``'inf'``) as its float:
+    YAML 1.1 reads ``1e-05`` as a string, so ``ros2 param load`` sends such a value as one."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
+def _numbers(value: Any) -> Any:
+    """A list of numbers as a tuple of floats; a list written as text (``'[1e-05, 0.5]'``, as
+    ``ros2 param load`` sends a list with such a number) read item by item."""
+    if isinstance(value, str):
+        text = value.strip()
+        if not (text.startswith('[') and text.endswith(']')):
+            number = _number(text)
+            return (number,) if isinstance(number, float) else value
+        items = [_number(v.strip()) for v in text[1:-1].split(',')] if text[1:-1].strip() else []
+        return tuple(items) if all(isinstance(v, float) for v in items) else value
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return (float(value),)
+    if isinstance(value, Sequence) or hasattr(value, 'tolist'):
+        return tuple(_number(v) for v in value)
+    return value
+
+
+def coerce(kind: str, value: Any) -> Any:
+    """``value`` (from YAML, a ROS parameter or Python) as the schema value of a ``kind``
+    parameter, where the conversion loses nothing; anything else is returned as it is, for
+    :meth:`ParamSpec.check` to refuse with the reason.
+
+    The one place where values are converted: ints (``lam 1``) become floats, numbers written
+    as text become numbers, one number or string becomes a one-entry array (``u0: 0.2`` is
+    ``(0.2,)``), arrays become tuples, and an array of no entries of any type (ROS gives
+    ``'[]'`` the type bool array) is the empty tuple.
+    """
+    if kind == 'double':
+        return _number(value)
+    if kind == 'double_array':
+        return _numbers(value)
+    if kind == 'string_array':
+        if isinstance(value, str):
+            return (value,)
+        if isinstance(value, Sequence) or hasattr(value, 'tolist'):
+            return tuple(value)
+    return value
+
+
 def param(default: Any, *, unit: str = '', doc: str = '', min: float | None = None,
           max: float | None = None, min_exclusive: bool = False,
-          choices: Iterable[str] = (), read_only: bool = False) -> Any:
-    """A dataclass field that carries its parameter specification in its metadata."""
+          choices: Iterable[str] = (), read_only: bool = False, per_channel: bool = False) -> Any:
+    """A dataclass field that carries its parameter specification in its metadata.
+
+    ``per_channel``: a list of numbers with one per channel, where one number stands for
+    every channel (see :attr:`ParamSpec.per_channel`).
+    """
     meta = {'unit': unit, 'doc': doc, 'min': min, 'max': max, 'min_exclusive': min_exclusive,
-            'choices': tuple(choices), 'read_only': read_only}
+            'choices': tuple(choices), 'read_only': read_only, 'per_channel': per_channel}
     if isinstance(default, list):
         frozen = tuple(default)
         return dataclasses.field(default_factory=lambda: frozen, metadata={'hosm': meta})
@@ -177,6 +242,10 @@ class Schema:
     def defaults(self) -> dict[str, Any]:
         return {name: spec.default for name, spec in self.specs.items()}
 
+    def coerce(self, values: Mapping[str, Any]) -> dict[str, Any]:
+        """``values`` as schema values (see :func:`coerce`); names not in the schema unchanged."""
+        return {name: self.specs[name].coerce(v) if name in self.specs else v for name, v in values.items()}
+
     def validate(self, values: Mapping[str, Any]) -> list[str]:
         """Reasons why ``values`` (a complete set) is refused; empty when it is accepted."""
         reasons = [r for name, spec in self.specs.items()
@@ -205,15 +274,10 @@ class Schema:
 
     def build(self, klass: type, values: Mapping[str, Any]) -> Any:
         """Construct ``klass`` from ``values`` after validation; raise SchemaError if refused."""
-        merged = {**self.defaults(), **{k: v for k, v in values.items() if k in self.specs}}
+        merged = self.coerce({**self.defaults(), **{k: v for k, v in values.items() if k in self.specs}})
         reasons = self.validate(merged)
         if reasons:
             raise SchemaError('; '.join(reasons))
-        for name, spec in self.specs.items():
-            if spec.kind.endswith('_array'):
-                merged[name] = tuple(merged[name])
-            elif spec.kind == 'double':
-                merged[name] = float(merged[name])
         return klass(**merged)
 
 

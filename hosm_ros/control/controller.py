@@ -95,14 +95,15 @@ class Tracking:
     surfaces: tuple[str, ...] = param(['5*e + omega'], doc='sliding variable of each channel: an expression of '
                                       'the outputs, t, r (reference) and e (tracked output - r)')
     reference: tuple[float, ...] = param([0.0], unit='output units', doc='set point of each channel',
-                                         min=-REFERENCE_BOUND, max=REFERENCE_BOUND)
+                                         min=-REFERENCE_BOUND, max=REFERENCE_BOUND, per_channel=True)
     reference_times: tuple[float, ...] = param([], unit='s', doc='sim times of scheduled set-point changes',
                                                min=0.0, max=TIME_BOUND)
     reference_values: tuple[float, ...] = param([], unit='output units',
                                                 doc='set points from reference_times on, one row of channels each',
                                                 min=-REFERENCE_BOUND, max=REFERENCE_BOUND)
     control_direction: tuple[float, ...] = param([1.0], doc='sign of the input gain per channel (one value, or one '
-                                                 'per channel): +1 if more u raises s\'\'', min=-1.0, max=1.0)
+                                                 'per channel): +1 if more u raises s\'\'', min=-1.0, max=1.0,
+                                                 per_channel=True)
     reference_interpolation: str = param('hold', doc='between scheduled points: hold (steps) or linear (ramps)',
                                          choices=('hold', 'linear'))
     surface_derivatives: tuple[str, ...] = param([], doc='ds/dt of each channel from measured outputs, for laws '
@@ -159,11 +160,11 @@ class OutputStage:
     initial_command: tuple[float, ...] = param([], unit='u', doc='u at the start, one or per channel (empty: 0): '
                                                'the integrator of the dynamic form, the equivalent-control estimate, '
                                                'or the law\'s own state (its output at s = 0)',
-                                               min=-COMMAND_BOUND, max=COMMAND_BOUND)
+                                               min=-COMMAND_BOUND, max=COMMAND_BOUND, per_channel=True)
     u_min: tuple[float, ...] = param([], unit='u', doc=f'lower command limit, one or per channel (empty: '
-                                     f'-{COMMAND_BOUND:g})', min=-COMMAND_BOUND, max=COMMAND_BOUND)
+                                     f'-{COMMAND_BOUND:g})', min=-COMMAND_BOUND, max=COMMAND_BOUND, per_channel=True)
     u_max: tuple[float, ...] = param([], unit='u', doc=f'upper command limit, one or per channel (empty: '
-                                     f'{COMMAND_BOUND:g})', min=-COMMAND_BOUND, max=COMMAND_BOUND)
+                                     f'{COMMAND_BOUND:g})', min=-COMMAND_BOUND, max=COMMAND_BOUND, per_channel=True)
     anti_windup_gain: float = param(0.0, unit='1/s', doc='dynamic form: k_aw of the integrator input '
                                     'v - k_aw (u_unlimited - u); 0: none (the integrator winds up)',
                                     min=0.0, max=GAIN_BOUND)
@@ -217,8 +218,7 @@ def _per_channel(spec: ParamSpec) -> ParamSpec:
     """A law's scalar gain as a controller parameter: one value, or one per channel."""
     if spec.kind != 'double':
         return spec
-    return dataclasses.replace(spec, kind='double_array', default=(spec.default,),
-                               doc=f'{spec.doc} (one value, or one per channel)')
+    return dataclasses.replace(spec, kind='double_array', default=(spec.default,), per_channel=True)
 
 
 def controller_schema(algorithm: str) -> Schema:
@@ -342,20 +342,9 @@ class Controller:
         return out
 
     def _normalise(self, changes: Mapping[str, Any]) -> dict[str, Any]:
-        """Lists as tuples; one number or string where the parameter takes one per channel."""
-        out = {}
-        for name, value in changes.items():
-            kind = self.schema.specs[name].kind if name in self.schema else ''
-            if kind.endswith('_array') and (isinstance(value, (str, int, float)) and not isinstance(value, bool)):
-                value = (value,)
-            if kind == 'double_array' and isinstance(value, (list, tuple)):
-                value = tuple(float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value)
-            elif kind == 'double' and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
-            elif isinstance(value, list):
-                value = tuple(value)
-            out[name] = value
-        return out
+        """Schema values (the schema's one conversion): lists as tuples, ints as floats, one
+        number or string where the parameter takes one per channel."""
+        return self.schema.coerce(changes)
 
     def check(self, changes: Mapping[str, Any]) -> list[str]:
         """Reasons why applying ``changes`` would be refused (empty: acceptable)."""

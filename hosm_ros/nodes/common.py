@@ -22,6 +22,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from hosm_ros.environment import prepare
+from hosm_ros.nodes.params import AtomicParameterService
 from hosm_ros.teardown import DEFAULT_BOUND, exit_within
 
 STATE_TOPIC = 'plant/state'
@@ -43,10 +44,18 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 
 
 class HosmNode(Node):
-    """A node that can finish by itself (``finished``) and be asked to stop."""
+    """A node that can finish by itself (``finished``) and be asked to stop.
+
+    Its parameter services are :class:`AtomicParameterService`: the standard six, with a
+    ``SetParameters`` request (``ros2 param load`` of a file) applied as one change.
+    """
 
     finished = False
     exit_code = 0
+
+    def __init__(self, node_name: str, **kwargs):
+        super().__init__(node_name, start_parameter_services=False, **kwargs)
+        self.parameter_service = AtomicParameterService(self)
 
     def on_stop(self, executor: Executor) -> None:
         """Called once after spinning ends, before the node is destroyed."""

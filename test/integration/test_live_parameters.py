@@ -49,7 +49,7 @@ def test_a_gain_set_live_takes_effect_from_the_next_steps(running_loop, probe, r
     probe.spin_until(lambda: len(statuses) > changed + 300, 20, 'steps after the gain change')
     assert largest_jump(statuses[changed:]) > 3.0                      # 2 lambda = 4 at a sign flip
     got = hosm('param', 'get', '/controller', 'lam', env=ros_env)
-    assert got.stdout.strip() == 'Double values are: [2.0]'
+    assert got.stdout.strip() == 'Double value is: 2.0'   # a single-channel gain is a scalar
 
 
 @pytest.mark.parametrize(('name', 'value', 'reason'), [

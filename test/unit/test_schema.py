@@ -80,3 +80,37 @@ def test_controller_refuses_a_change_and_keeps_old_values():
     assert c.check({'no_such_gain': 1.0}) == ['unknown parameter no_such_gain for algorithm khan']
     with pytest.raises(SchemaError, match='unknown algorithm'):
         Controller('bogus')
+
+
+@pytest.mark.parametrize(('kind', 'given', 'value'), [
+    ('double', 1, 1.0),                      # lam 1, as users type it
+    ('double', '1e-05', 1e-05),              # YAML 1.1 reads 1e-05 as text; ros2 param load sends it so
+    ('double', 'inf', math.inf),             # a number still, for check() to refuse as not finite
+    ('double', True, True),                  # not a number: left for check() to refuse
+    ('double_array', 0.2, (0.2,)),           # u0: 0.2 for an array of one per channel
+    ('double_array', [1, 2.5], (1.0, 2.5)),
+    ('double_array', [], ()),
+    ('double_array', '[1e-05, 0.5]', (1e-05, 0.5)),
+    ('double_array', '[]', ()),
+    ('double_array', 'abc', 'abc'),
+    ('string_array', 'e + omega', ('e + omega',)),
+    ('string_array', ['e', 'e'], ('e', 'e')),
+    ('string', 5, 5),
+])
+def test_coerce_converts_only_what_loses_nothing(kind, given, value):
+    from plant_sim.schema import coerce
+    assert coerce(kind, given) == value
+    assert type(coerce(kind, given)) is type(value)
+
+
+def test_a_per_channel_parameter_takes_a_number_or_a_list():
+    schema = controller_schema('khan')
+    for name in ('lam', 'u0', 'reference', 'u_max', 'control_direction', 'initial_command'):
+        assert schema.specs[name].per_channel and schema.specs[name].kind == 'double_array', name
+    assert not schema.specs['reference_times'].per_channel
+    lam = schema.specs['lam']
+    assert lam.check(lam.coerce(0.35)) is None and lam.check(lam.coerce([0.35, 0.4])) is None
+    assert 'lam must be a number or a list of numbers' in lam.check('strong')
+    c = Controller('khan')
+    c.configure({'lam': 1, 'reference': 2.95, 'u_max': []})   # a scalar, an integer, an empty limit
+    assert (c.values['lam'], c.values['reference'], c.values['u_max']) == ((1.0,), (2.95,), ())
