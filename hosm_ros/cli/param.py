@@ -323,7 +323,9 @@ def _describe(s: ParamSession, args: argparse.Namespace) -> int:
     if d.additional_constraints:
         print(f'  Additional constraints: {d.additional_constraints}')
     for r in d.floating_point_range:
-        print(f'  Range: [{r.from_value:g}, {r.to_value:g}]')
+        # '> 0' among the constraints makes the lower end open: (0, 1e+06], not [0, ...] beside it
+        low = '(' if d.additional_constraints.startswith(f'> {r.from_value:g}') else '['
+        print(f'  Range: {low}{r.from_value:g}, {r.to_value:g}]')
     for r in d.integer_range:
         print(f'  Range: [{r.from_value}, {r.to_value}]')
     return 0

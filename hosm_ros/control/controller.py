@@ -238,6 +238,17 @@ def controller_schema(algorithm: str) -> Schema:
                   [c for p in parts[1:] for c in p.constraints])
 
 
+#: The laws' symbol for the unit of the control input, as a word of a unit (``u``, ``u/s``).
+_INPUT_UNIT = re.compile(r'(?<![A-Za-z_])u(?![A-Za-z_])')
+
+
+def in_input_unit(schema: Schema, unit: str) -> Schema:
+    """``schema`` with the laws' symbolic input unit ``u`` written as the plant's (``V``,
+    ``cm^3/s``), for descriptors that say ``lam [V]`` and ``W [V/s]`` instead of ``[u]``."""
+    specs = [dataclasses.replace(s, unit=_INPUT_UNIT.sub(unit, s.unit)) if s.unit else s for s in schema]
+    return Schema(specs, list(schema.constraints))
+
+
 class ControlStep(NamedTuple):
     """What a controller computed for one step, one entry per channel."""
 

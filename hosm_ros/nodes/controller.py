@@ -30,7 +30,7 @@ from rclpy.clock import Clock, ClockType
 
 from hosm_msgs.msg import ControlCommand, ControllerStatus, PlantState
 from hosm_msgs.srv import SetActive
-from hosm_ros.control.controller import LAWS, Controller, controller_schema
+from hosm_ros.control.controller import LAWS, Controller, controller_schema, in_input_unit
 from hosm_ros.control.sliding import SurfaceError
 from hosm_ros.nodes.common import (COMMAND_TOPIC, DATA_QOS, STATE_TOPIC, STATUS_TOPIC, SUPERVISED_COMMAND_TOPIC,
                                    HosmNode, run)
@@ -69,7 +69,11 @@ class ControllerNode(HosmNode):
         self.settings = NODE_SCHEMA.build(ControllerNodeSettings, node.values)
         self.controller = Controller(self.settings.algorithm, dt=self.settings.dt)
         self.controller.setpoint_problems = self._plant_check()
-        self._params = SchemaParameters(self, controller_schema(self.settings.algorithm),
+        schema = controller_schema(self.settings.algorithm)
+        units = set(MODELS[self.settings.plant_model][0].input_units) if self.settings.plant_model else set()
+        if len(units) == 1:
+            schema = in_input_unit(schema, units.pop())   # 'lam [V]' rather than 'lam [u]'
+        self._params = SchemaParameters(self, schema,
                                         self._gains_changed, extra_check=self.controller.check,
                                         defaults=self.controller.values)
         self.controller.configure(self._params.values)
