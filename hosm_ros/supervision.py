@@ -32,6 +32,14 @@ or without one with the first of ``controllers`` that answered, and says so (a f
 A missing controller that answers later becomes standby and can be switched to. If no
 controller has answered within ``start_timeout``, the run cannot start: the supervisor says
 why and ends (exit code 3).
+
+Joining and leaving, decided here too (``controllers`` is live, as ros2_control's
+``load_controller`` and ``unload_controller``): a name added joins the board *unconfigured*
+and becomes standby once it answers a state; until then it is never waited for (a joiner
+counts only once it has answered), so a slow or absent joiner cannot stall a lockstep run. A
+name removed leaves the board if :data:`LEAVE_RULES` allow its state and no switch involves it
+(:meth:`Board.leave_refusal`): the active controller, the fallback, the target of a pending
+switch and the last controller stay, and the removal is refused with the reason.
 """
 
 from __future__ import annotations
@@ -39,6 +47,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+import re
 from collections import deque
 from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass
@@ -75,6 +84,17 @@ CONTROLLER_TRANSITIONS: dict[tuple[ControllerState, ControllerState], str] = {
     (ACTIVE, STANDBY): 'a switch to another controller',
     (ACTIVE, FAILED): 'a fault: no command in time, a non-finite command, |s| outside the envelope',
     (FAILED, STANDBY): 'a finite command again',
+}
+
+
+#: Whether a controller in each state may leave the run (be removed from ``controllers``) while
+#: it goes on: None, it is dropped with its subscriptions; else the reason it stays.
+LEAVE_RULES: dict[ControllerState, str | None] = {
+    UNCONFIGURED: None,
+    MISSING: None,
+    STANDBY: None,
+    FAILED: None,
+    ACTIVE: 'it is the active controller: switch to another one first',
 }
 
 
@@ -123,6 +143,10 @@ def _check_transition(table: Mapping[tuple[Any, Any], str], what: str, old: Any,
         raise IllegalTransition(msg)
 
 
+#: A ROS node name (rcl's rule): each controller's topics are ``/<name>/command`` and ``/<name>/status``.
+NODE_NAME = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
+
+
 def _nondecreasing(values: Sequence[float]) -> bool:
     return all(a <= b for a, b in zip(values, values[1:]))
 
@@ -131,7 +155,9 @@ def _nondecreasing(values: Sequence[float]) -> bool:
 class SupervisorSettings:
     """The supervisor's parameters."""
 
-    controllers: tuple[str, ...] = param([], doc='controller node names it manages', read_only=True)
+    controllers: tuple[str, ...] = param([], doc='controller node names it manages; set it while running: a name '
+                                         'added joins the run (standby once it answers a state), one removed '
+                                         'leaves it (not the active one, nor the fallback)')
     active_controller: str = param('', doc='the controller that commands the plant (empty: the first); set it '
                                    'to switch')
     fallback_controller: str = param('', doc='taken over when the active controller fails (empty: none)')
@@ -160,14 +186,19 @@ class SupervisorSettings:
                         'ignored (empty: the run of the first plant state at step 0)', read_only=True)
 
     CONSTRAINTS = (
+        Constraint('controllers names each controller once', lambda p: len(set(p['controllers'])) ==
+                   len(p['controllers'])),
+        Constraint('controllers are node names (letters, digits and underscores, not starting with a digit)',
+                   lambda p: all(NODE_NAME.fullmatch(c) for c in p['controllers'])),
         Constraint('schedule_controllers has one entry per schedule_times entry',
                    lambda p: len(p['schedule_controllers']) == len(p['schedule_times'])),
         Constraint('schedule_times is nondecreasing', lambda p: _nondecreasing(p['schedule_times'])),
         Constraint('schedule_controllers are among controllers',
                    lambda p: set(p['schedule_controllers']) <= set(p['controllers'])),
-        Constraint('active_controller is one of controllers (empty: the first)',
-                   lambda p: p['active_controller'] in ('', *p['controllers'])),
-        Constraint('fallback_controller is empty or one of controllers',
+        Constraint('active_controller is one of controllers (empty: the first; the one in charge cannot leave '
+                   'before a switch to another)', lambda p: p['active_controller'] in ('', *p['controllers'])),
+        Constraint('fallback_controller is empty or one of controllers (the fallback cannot leave before another, '
+                   'or none, is chosen)',
                    lambda p: not p['fallback_controller'] or p['fallback_controller'] in p['controllers']),
     )
 
@@ -202,6 +233,8 @@ class Board:
             raise ValueError(msg)
         self.dt = dt
         self.states = {name: UNCONFIGURED for name in controllers}
+        #: joined while the supervisor ran and not answered yet: never waited for
+        self.joining: set[str] = set()
         #: the controller the run starts with; nobody commands before step 0
         self.first = active or controllers[0]
         self.pending: list[Request] = [Request(self.first, 0, False, 'start')]
@@ -289,12 +322,72 @@ class Board:
 
     def answering(self, name: str) -> ControllerState | None:
         """``name`` sent a finite command: an unconfigured, missing or failed controller is
-        standby now. Returns the state it left (None when it was answering already)."""
+        standby now (a joiner is one of the run from then on). Returns the state it left (None
+        when it was answering already)."""
         state = self.states.get(name)
         if state in (UNCONFIGURED, MISSING, FAILED):
             self.set(name, STANDBY)
+            self.joining.discard(name)
             return state
         return None
+
+    # -- joining and leaving ------------------------------------------------------------
+    def join(self, name: str) -> None:
+        """``name`` joins the running supervisor: unconfigured, and not waited for until it
+        has answered a state (:meth:`awaited`), nor ever declared missing."""
+        if name in self.states:
+            msg = f'{name} is supervised already'
+            raise ValueError(msg)
+        self.states[name] = UNCONFIGURED
+        self.joining.add(name)
+
+    def leave_refusal(self, name: str, fallback: str, switching: Collection[str] = ()) -> str | None:
+        """Why ``name`` cannot leave now, or None. ``switching``: the controllers of the
+        switch under way (its target and the one handing over)."""
+        if name not in self.states:
+            return f'{name} is not supervised (controllers: {", ".join(self.states)})'
+        reason = LEAVE_RULES[self.states[name]]
+        if reason is None and name == fallback:
+            reason = 'it is the fallback_controller: choose another fallback first'
+        if reason is None and name in switching:
+            reason = 'a switch to or from it is under way: remove it once the switch is done'
+        pending = [r for r in self.pending if r.target == name]
+        if reason is None and pending:
+            r = pending[0]
+            why = 'the run starts with it' if r.source == 'start' else f'a switch to it is due at step {r.step} ' \
+                f'({r.source})'
+            reason = f'{why}: remove it once that is done'
+        return f'{name} cannot leave: {reason}' if reason else None
+
+    def change_refusals(self, controllers: Sequence[str], fallback: str, switching: Collection[str] = ()) -> list[str]:
+        """Why the supervised set cannot become ``controllers`` now (empty: it can): each
+        controller removed must be free to leave, and one at least stays."""
+        if not controllers:
+            return ['controllers cannot be empty: one controller at least stays supervised']
+        leaving = [c for c in self.states if c not in controllers]
+        return [r for c in leaving if (r := self.leave_refusal(c, fallback, switching))]
+
+    def change(self, controllers: Sequence[str]) -> tuple[list[str], dict[str, ControllerState]]:
+        """The supervised set becomes ``controllers`` (:meth:`change_refusals` said it may):
+        the names joined, and those that left with the state each had."""
+        left = {c: self.leave(c) for c in list(self.states) if c not in controllers}
+        joined = [c for c in controllers if c not in self.states]
+        for c in joined:
+            self.join(c)
+        self.order(controllers)
+        return joined, left
+
+    def leave(self, name: str) -> ControllerState:
+        """``name`` leaves (:meth:`leave_refusal` said it may); returns the state it had."""
+        reason = self.leave_refusal(name, fallback='')
+        if reason:
+            raise SwitchRefused(reason)   # a bug in the caller, which asks first
+        self.joining.discard(name)
+        return self.states.pop(name)
+
+    def order(self, controllers: Sequence[str]) -> None:
+        """Keep the states in the order of ``controllers`` (the order the status shows)."""
+        self.states = {c: self.states[c] for c in controllers if c in self.states}
 
     # -- the start and stall rules ------------------------------------------------------
     def start_candidate(self, fallback: str, exclude: Collection[str] = ()) -> str | None:
@@ -305,8 +398,8 @@ class Board:
         return next((c for c in order if c and c not in exclude and self.ready(c)), None)
 
     def unanswered_at_start(self) -> list[str]:
-        """The controllers that have not answered yet."""
-        return [c for c, state in self.states.items() if state is UNCONFIGURED]
+        """The controllers that have not answered yet (joiners apart: they are never missing)."""
+        return [c for c, state in self.states.items() if state is UNCONFIGURED and c not in self.joining]
 
     def missing_at_start(self, waited: float, has_endpoints: Callable[[str], bool], command_timeout: float,
                          start_timeout: float) -> list[str]:
@@ -330,12 +423,14 @@ class Board:
         return [c for c in behind if self.states.get(c) is ACTIVE or (lockstep and self.states.get(c) is STANDBY)]
 
     def awaited(self, lockstep: bool) -> list[str]:
-        """In lockstep every controller that answers (or may still: unconfigured) answers each
-        state before it is forwarded, so that all see every state and two runs agree; the
-        missing and failed ones are not waited for. In realtime nobody is waited for."""
+        """In lockstep every controller that answers (or may still: unconfigured at the start)
+        answers each state before it is forwarded, so that all see every state and two runs
+        agree; the missing and failed ones are not waited for, nor a joiner until it has
+        answered a state (it cannot stall the run). In realtime nobody is waited for."""
         if not lockstep:
             return []
-        return [c for c, state in self.states.items() if state in (UNCONFIGURED, STANDBY)]
+        return [c for c, state in self.states.items()
+                if state is STANDBY or (state is UNCONFIGURED and c not in self.joining)]
 
 
 @dataclass(frozen=True)

@@ -7,8 +7,8 @@ import math
 import pytest
 
 from hosm_ros.supervision import (
-    ACTIVATING, ACTIVE, CONTROLLER_TRANSITIONS, FAILED, FAULTED, FINISHED, HALTED, HANDING_OVER, MISSING,
-    RUN_TRANSITIONS, RUNNING, STANDBY, STARTING, SUPERVISOR_SCHEMA, UNCONFIGURED, Board, ControllerState,
+    ACTIVATING, ACTIVE, CONTROLLER_TRANSITIONS, FAILED, FAULTED, FINISHED, HALTED, HANDING_OVER, LEAVE_RULES,
+    MISSING, RUN_TRANSITIONS, RUNNING, STANDBY, STARTING, SUPERVISOR_SCHEMA, UNCONFIGURED, Board, ControllerState,
     EnvelopeMonitor, Handover, IllegalTransition, Request, Run, RunMembership, RunState, StartGate, SwitchRefused,
     Verdict)
 
@@ -321,3 +321,98 @@ def test_schema_has_the_start_timeout_and_a_read_only_run_id():
     assert SUPERVISOR_SCHEMA.specs['run_id'].read_only and SUPERVISOR_SCHEMA.specs['run_id'].default == ''
     values = {**SUPERVISOR_SCHEMA.defaults(), 'controllers': ('a',)}
     assert 'start_timeout must be >= 0' in SUPERVISOR_SCHEMA.validate({**values, 'start_timeout': -1.0})[0]
+
+
+# -- joining and leaving ------------------------------------------------------------------
+def running_board(*names, active='a'):
+    """A board whose run has started with ``active`` in charge, every other one standby."""
+    board = answered(Board(list(names), active, dt=1e-3), *names)
+    board.done(0)
+    board.switched(active)
+    return board
+
+
+def test_a_joiner_is_unconfigured_and_not_waited_for_until_it_answers_a_state():
+    board = running_board('a', 'b')
+    joined, left = board.change(['a', 'b', 'c'])
+    assert joined == ['c'] and left == {} and board.states['c'] is UNCONFIGURED
+    assert board.awaited(lockstep=True) == ['b'], 'a joiner that has not answered cannot stall the run'
+    assert board.unanswered_at_start() == [], 'nor is it ever declared missing'
+    assert board.missing_at_start(1e6, lambda name: False, command_timeout=1.0, start_timeout=30.0) == []
+    assert board.overdue(['b', 'c'], lockstep=True) == ['b'], 'nor failed for not answering'
+    with pytest.raises(SwitchRefused, match='c is not ready'):
+        board.request('c', 10, True, 'parameter')
+    assert board.answering('c') is UNCONFIGURED and board.states['c'] is STANDBY and not board.joining
+    assert board.awaited(lockstep=True) == ['b', 'c'], 'once it has answered it counts like the others'
+    board.request('c', 10, True, 'parameter')
+    board.done(10)
+    assert board.switched('c') == 'a' and board.active == 'c'
+    with pytest.raises(ValueError, match='supervised already'):
+        board.join('a')
+
+
+def test_leave_rules_cover_every_state_and_keep_only_the_active_one():
+    assert set(LEAVE_RULES) == set(ControllerState)
+    assert [s for s, reason in LEAVE_RULES.items() if reason] == [ACTIVE]
+    for state in ControllerState:
+        board = running_board('a', 'b', 'x', active='b')
+        board.states['b'], board.states['x'] = STANDBY, state      # x in each state (b standby beside it)
+        reason = board.leave_refusal('x', fallback='')
+        assert (reason is None) is (state is not ACTIVE), (state, reason)
+    assert running_board('a', 'b').leave_refusal('a', '') == \
+        'a cannot leave: it is the active controller: switch to another one first'
+
+
+def test_a_standby_missing_failed_or_unconfigured_controller_leaves_and_is_waited_for_no_more():
+    board = running_board('a', 'b', 'c', 'd')
+    board.fail('c')
+    board.change(['a', 'b', 'c', 'd', 'e'])
+    assert board.awaited(lockstep=True) == ['b', 'd']
+    joined, left = board.change(['a', 'd'])
+    assert joined == [] and left == {'b': STANDBY, 'c': FAILED, 'e': UNCONFIGURED}
+    assert list(board.states) == ['a', 'd'] and board.awaited(lockstep=True) == ['d'] and not board.joining
+    assert board.leave_refusal('b', '') == 'b is not supervised (controllers: a, d)'
+    board.change(['d', 'a'])
+    assert list(board.states) == ['d', 'a'], 'the board follows the order of controllers'
+
+
+def test_removing_the_active_the_fallback_a_switch_target_or_every_controller_is_refused_with_the_reason():
+    board = running_board('a', 'b', 'c', 'd')
+    assert board.change_refusals(['b', 'c', 'd'], fallback='b') == [
+        'a cannot leave: it is the active controller: switch to another one first']
+    assert board.change_refusals(['a', 'c', 'd'], fallback='b') == [
+        'b cannot leave: it is the fallback_controller: choose another fallback first']
+    assert board.change_refusals(['a', 'b', 'd'], fallback='b', switching={'c', 'a'}) == [
+        'c cannot leave: a switch to or from it is under way: remove it once the switch is done']
+    board.request('d', 700, True, 'service')
+    assert board.change_refusals(['a', 'b', 'c'], fallback='b') == [
+        'd cannot leave: a switch to it is due at step 700 (service): remove it once that is done']
+    assert board.change_refusals([], fallback='') == [
+        'controllers cannot be empty: one controller at least stays supervised']
+    assert len(board.change_refusals(['c'], fallback='b')) == 3, 'each reason is given'
+    assert board.change_refusals(['a', 'b', 'c', 'd', 'e'], fallback='b') == [], 'joining is always allowed'
+    before = dict(board.states)
+    with pytest.raises(SwitchRefused, match='active controller'):
+        board.leave('a')
+    assert board.states == before, 'a refused leave changes nothing'
+
+
+def test_before_the_start_the_controller_to_start_with_stays_and_a_joiner_may_start_the_run():
+    board = Board(['a', 'b'], 'a', dt=1e-3)
+    assert board.change_refusals(['b'], fallback='') == [
+        'a cannot leave: the run starts with it: remove it once that is done']
+    board.change(['a', 'b', 'c'])
+    assert board.awaited(lockstep=True) == ['a', 'b'], 'the start waits for the first ones, not the joiner'
+    board.answering('c')
+    assert board.start_candidate('') == 'c', 'a joiner that answered is a candidate like any other'
+
+
+def test_schema_takes_a_live_list_of_controllers_each_named_once():
+    spec = SUPERVISOR_SCHEMA.specs['controllers']
+    assert not spec.read_only and 'joins' in spec.doc
+    values = {**SUPERVISOR_SCHEMA.defaults(), 'controllers': ('a', 'b', 'a')}
+    assert 'controllers names each controller once' in SUPERVISOR_SCHEMA.validate(values)[0]
+    for bad in ('', '2nd', 'smc ctl', 'ns/smc', 'smc-2'):
+        (reason,) = SUPERVISOR_SCHEMA.validate({**values, 'controllers': ('a', bad)})
+        assert 'controllers are node names' in reason, bad
+    assert SUPERVISOR_SCHEMA.validate({**values, 'controllers': ('khan', 'super_twisting_2', '_x')}) == []
