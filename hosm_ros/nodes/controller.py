@@ -155,7 +155,12 @@ class ControllerNode(HosmNode):
 
     def _on_state(self, msg: PlantState) -> None:
         if not self._runs.accept(msg.run_id, msg.step):
-            if self._runs.report:
+            if self._runs.report and self.settings.supervised and not self._runs.adopted:
+                # a supervised controller started by hand joins a run under way once adopted
+                self.get_logger().warning(f'state {msg.step} of plant {msg.plant!r} (run {msg.run_id or "(none)"}) '
+                                          'ignored until a supervisor adopts this controller: add it to the '
+                                          'supervisor\'s controllers (or start it with run_id)')
+            elif self._runs.report:
                 self.get_logger().error(f'state {msg.step} of plant {msg.plant!r}: {self._runs.report}')
             return
         if msg.final or msg.step < self._last_step:
@@ -233,6 +238,11 @@ class ControllerNode(HosmNode):
             response.message = f'this controller follows run {self._runs.run_id}, not {request.run_id}'
             self.get_logger().error(f'set_active from a supervisor of another run ({request.run_id}) refused')
             return response
+        if request.run_id and not self._runs.adopted:
+            # adopted by a supervisor that lists this controller (it joins a run under way, as
+            # with ros2_control's spawner the name is all a user gives): follow its run
+            self._runs.run_id = request.run_id
+            self.get_logger().info(f'joined run {request.run_id}: standby, answering its plant\'s states')
         if not request.active:
             self._active = False
             response.ok, response.message = True, 'standby'

@@ -24,6 +24,15 @@ is reported and never holds the loop. The supervisor follows one run (``run_id``
 run of the first plant state at step 0): plant states, commands and statuses of another run
 are ignored and reported once per run; its forwarded commands and set_active requests carry
 its run id.
+
+Controllers join and leave while the run goes on, as with ros2_control's spawner: setting
+``controllers`` to a list with a new name subscribes to its command and status topics and
+puts it on the board, unconfigured; once its ``~/set_active`` service is up the supervisor
+*adopts* it (``set_active(active=false)`` with the run id: a controller started by hand with
+an empty ``run_id`` takes it, so the name is all a user gives), and its first answer to a
+state makes it standby, ready to be switched to. A name removed (not the active controller,
+nor the fallback, nor one a switch involves) is dropped with its subscriptions and client.
+Each join and leave is an event; the latched status lists every controller with its state.
 """
 
 from __future__ import annotations
@@ -35,6 +44,7 @@ from typing import Any
 
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from hosm_msgs.msg import ControlCommand, ControllerStatus, PlantState, SupervisorEvent, SupervisorStatus
@@ -65,6 +75,17 @@ CANNOT_START = 3
 ACK_TIMEOUT = 0.5
 #: Wall seconds between two looks at the observers (a recorder that left is reported).
 OBSERVER_CHECK_PERIOD = 1.0
+
+
+@dataclasses.dataclass
+class Adoption:
+    """A joining (or missing) controller being handed the run: the request in flight, when it
+    was sent, and the refusal last reported (each said once)."""
+
+    future: Any = None
+    sent_at: float = -math.inf
+    done: bool = False
+    reported: str = ''
 
 
 class SupervisorNode(HosmNode):
@@ -100,12 +121,10 @@ class SupervisorNode(HosmNode):
         self._state_topic = self.create_subscription(PlantState, STATE_TOPIC, self._on_state, DATA_QOS).topic_name
         self._set_active = {}
         self._command_subs = {}
+        self._status_subs = {}
+        self._adoptions: dict[str, Adoption] = {}
         for name in s.controllers:
-            self._command_subs[name] = self.create_subscription(
-                ControlCommand, f'/{name}/command', lambda msg, n=name: self._on_command(n, msg), DATA_QOS)
-            self.create_subscription(ControllerStatus, f'/{name}/status',
-                                     lambda msg, n=name: self._on_status(n, msg), DATA_QOS)
-            self._set_active[name] = self.create_client(SetActive, f'/{name}/set_active')
+            self._attach(name)
         self.create_service(SwitchController, '~/switch_controller', self._on_switch_service)
         for t, target in zip(s.schedule_times, s.schedule_controllers):
             self.board.schedule(target, self.board.step_of(t), s.bumpless)
@@ -116,12 +135,28 @@ class SupervisorNode(HosmNode):
 
     # -- parameters -------------------------------------------------------------------
     def _check(self, values: dict[str, Any]) -> list[str]:
-        target = values['active_controller']
+        """What the run's state forbids in the candidate ``values`` (the schema passed them): a
+        controller leaving that must stay (:meth:`Board.change_refusals`; the schema already
+        keeps the active_controller and the fallback_controller), a switch to one not ready."""
         board = getattr(self, 'board', None)
-        if self._own_update or board is None or target == board.active:
+        if self._own_update or board is None:
             return []
-        reason = board.refusal(target)
-        return [reason] if reason else []
+        reasons = []
+        if tuple(values['controllers']) != tuple(board.states):
+            reasons += board.change_refusals(values['controllers'], values['fallback_controller'],
+                                             self._switching())
+        target = values['active_controller']
+        if target != self._params.values['active_controller'] and target != board.active:
+            if target not in board.states:
+                reasons.append(f'{target} joins only now: it can be switched to once it answers a state')
+            elif board.refusal(target):
+                reasons.append(board.refusal(target))
+        return reasons
+
+    def _switching(self) -> set[str]:
+        """The controllers of the switch under way: its target and the one handing over."""
+        handover = self.run.handover
+        return {handover.request.target, handover.previous} - {''} if handover else set()
 
     def _changed(self, changes: dict[str, Any]) -> None:
         self.settings = SUPERVISOR_SCHEMA.build(SupervisorSettings, self._params.values)
@@ -129,9 +164,83 @@ class SupervisorNode(HosmNode):
                                         self.settings.envelope_fraction)
         self.gate.required = {self._plant_pub.topic_name: self.settings.required_subscribers,
                               self._events_pub.topic_name: self.settings.required_event_subscribers}
+        if 'controllers' in changes and tuple(changes['controllers']) != tuple(self.board.states):
+            self._change_controllers(changes['controllers'])
         target = changes.get('active_controller')
         if target is not None and not self._own_update and target != self.board.active:
             self._request(target, None, self.settings.bumpless, 'parameter')
+
+    # -- joining and leaving ------------------------------------------------------------
+    def _attach(self, name: str) -> None:
+        """Subscribe to ``name``'s command and status, and make its set_active client."""
+        self._commands[name] = {}
+        self._command_subs[name] = self.create_subscription(
+            ControlCommand, f'/{name}/command', lambda msg, n=name: self._on_command(n, msg), DATA_QOS)
+        self._status_subs[name] = self.create_subscription(
+            ControllerStatus, f'/{name}/status', lambda msg, n=name: self._on_status(n, msg), DATA_QOS)
+        self._set_active[name] = self.create_client(SetActive, f'/{name}/set_active')
+
+    def _detach(self, name: str) -> None:
+        """Drop ``name``'s subscriptions, client, kept commands and adoption."""
+        self.destroy_subscription(self._command_subs.pop(name))
+        self.destroy_subscription(self._status_subs.pop(name))
+        adoption = self._adoptions.pop(name, None)
+        client = self._set_active.pop(name)
+        if adoption is not None and adoption.future is not None and not adoption.future.done():
+            client.remove_pending_request(adoption.future)
+        self.destroy_client(client)
+        self._commands.pop(name, None)
+        self._undecided = [(n, m) for n, m in self._undecided if n != name]
+
+    def _change_controllers(self, controllers: tuple[str, ...]) -> None:
+        """``controllers`` was set (the change was checked): joiners attached and put on the
+        board unconfigured, leavers dropped; an event for each."""
+        joined, left = self.board.change(controllers)
+        k = self._awaiting()
+        for name, state in left.items():
+            self._detach(name)
+            self._event('request', 'parameter', name, name, False, k, math.nan,
+                        f'{name} leaves the run (it was {state.value}): its subscriptions and client are dropped',
+                        text=f'leave (parameter): {name}, {state.value}')
+        for name in joined:
+            self._attach(name)
+            self._event('request', 'parameter', name, name, False, k, math.nan,
+                        f'{name} joins the run: unconfigured, standby once it answers a state',
+                        text=f'join (parameter): {name}, standby once it answers a state')
+        self._try_forward()     # in lockstep a leaver may have been the one the forward waited for
+
+    def _adopt(self, now: float) -> None:
+        """Hand the run to each joiner (and each controller missing at the start) that offers
+        set_active: ``set_active(active=false)`` with the run id, which a controller started by
+        hand with an empty run_id takes. Asked again every command_timeout until it says yes;
+        a refusal (a controller of another run) is reported once per reason."""
+        if not self.runs.known or self.run.ended:
+            return
+        for name in [*self.board.joining, *(c for c, st in self.board.states.items() if st is MISSING)]:
+            adoption = self._adoptions.setdefault(name, Adoption())
+            client = self._set_active[name]
+            if adoption.done or now - adoption.sent_at < self.settings.command_timeout \
+                    or not client.service_is_ready():
+                continue
+            if adoption.future is not None and not adoption.future.done():
+                client.remove_pending_request(adoption.future)     # unanswered: asked again
+            adoption.sent_at = now
+            adoption.future = client.call_async(SetActive.Request(active=False, step=self._awaiting(),
+                                                                  bumpless=False, run_id=self.runs.run_id or ''))
+            adoption.future.add_done_callback(lambda f, n=name, a=adoption: self._adoption_answered(n, a, f))
+
+    def _adoption_answered(self, name: str, adoption: Adoption, future: Any) -> None:
+        if self._adoptions.get(name) is not adoption or future is not adoption.future:
+            return                  # it left, or this answer is to an earlier request
+        result = future.result()
+        if result is not None and result.ok:
+            adoption.done = True
+            self.get_logger().info(f'{name} adopted into run {self.runs.run_id or "(none)"}: standby until it '
+                                   'is switched to')
+        elif result is not None and result.message != adoption.reported:
+            adoption.reported = result.message
+            self._event('refused', 'parameter', name, name, False, self._awaiting(), math.nan,
+                        f'{name} does not join: {result.message}')
 
     def _request(self, target: str, at_step: int | None, bumpless: bool, source: str) -> tuple[bool, str, int]:
         step = self._awaiting() if at_step is None else max(at_step, self._awaiting())
@@ -192,15 +301,19 @@ class SupervisorNode(HosmNode):
         if verdict is Verdict.FOREIGN:
             self._report_foreign()
             return
-        if self.run.ended:
-            return
+        if self.run.ended or name not in self._commands:
+            return                  # the run is over, or name left (a message already on its way)
         kept = self._commands[name]
         kept[msg.step] = msg
         if len(kept) > KEEP:
             del kept[min(kept)]
         if all(math.isfinite(u) for u in msg.input):
+            joining = name in self.board.joining
             left = self.board.answering(name)
-            if left is FAILED:
+            if joining and left is UNCONFIGURED:
+                self._event('recovered', 'parameter', name, name, False, msg.step, math.nan,
+                            f'{name} joined: it answers the plant\'s states (standby)')
+            elif left is FAILED:
                 self._event('recovered', 'fault', name, name, False, msg.step, math.nan, f'{name} answers again')
             elif left is MISSING:
                 self._event('recovered', 'fault', name, name, False, msg.step, math.nan,
@@ -211,7 +324,8 @@ class SupervisorNode(HosmNode):
         verdict = self.runs.controller_message(msg.run_id, f'/{name}/status')
         if verdict is Verdict.FOREIGN:
             self._report_foreign()
-        if verdict is not Verdict.OURS or name != self.board.active or self._state is None or self.run.ended:
+        if verdict is not Verdict.OURS or name != self.board.active or self._state is None or self.run.ended \
+                or name not in self._status_subs:
             return
         reason = self.envelope.update(msg.sliding_variable)
         if reason:
@@ -463,6 +577,7 @@ class SupervisorNode(HosmNode):
         self._apply_start_rules(now)
         if self.run.ended:
             return
+        self._adopt(now)
         self._try_forward()
         if self.run.state in (RUNNING, HALTED):
             self._apply_stall_rule(now)
@@ -533,7 +648,6 @@ class SupervisorNode(HosmNode):
     # -- reporting ----------------------------------------------------------------------
     def _sync_parameter(self) -> None:
         """Keep ``active_controller`` showing who is in charge (a switch from any source)."""
-        from rclpy.parameter import Parameter
         self._own_update = True
         try:
             self.set_parameters([Parameter('active_controller', Parameter.Type.STRING, self.board.active)])
@@ -541,7 +655,9 @@ class SupervisorNode(HosmNode):
             self._own_update = False
 
     def _event(self, kind: str, source: str, from_c: str, to_c: str, bumpless: bool, step: int, bump: float,
-               reason: str) -> None:
+               reason: str, text: str = '') -> None:
+        """Publish an event and the status; ``text`` (else one made from the kind) is logged
+        and shown as the status's last event."""
         stamp = self._state.header.stamp if self._state is not None else None
         msg = SupervisorEvent(step=self._state.step if self._state else 0, kind=KINDS[kind], source=source,
                               from_controller=from_c, to_controller=to_c, bumpless=bumpless, effective_step=step,
@@ -555,7 +671,7 @@ class SupervisorNode(HosmNode):
                 'switch': f'switch ({source}): {from_c or "-"} -> {to_c} at step {step} (t = {t:g} s), '
                           f'{"bumpless" if bumpless else "not bumpless"}, bump {bump:.4g}',
                 'fault': f'fault: {from_c + ": " if from_c else ""}{reason}; fallback {to_c or "none"}',
-                'recovered': f'recovered: {reason}'}[kind]
+                'recovered': f'recovered: {reason}'}[kind] if not text else text
         self._last_event = text
         if kind in ('fault', 'refused'):
             self.get_logger().warning(text)
