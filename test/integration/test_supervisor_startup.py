@@ -144,11 +144,13 @@ def test_a_run_whose_controllers_never_answer_ends_with_the_reason(spawn, probe)
     from hosm_msgs.msg import SupervisorEvent
     events = probe.collect(SupervisorEvent, '/supervisor/events')
     plant_proc = spawn(plant(1), 'plant')                               # the supervisor only
+    # controllers without endpoints are missing after DISCOVERY_GRACE (5 s); the run gives up after
+    # start_timeout, later
     sup = spawn(supervisor('-p', 'required_subscribers:=1', '-p', 'required_event_subscribers:=1',   # the probe
-                           start_timeout=3.0, command_timeout=0.5), 'supervisor')
+                           start_timeout=7.0, command_timeout=0.5), 'supervisor')
     probe.spin_until(lambda: sup.popen.poll() is not None, 60, 'the supervisor to give up')
     assert sup.wait() == 3, sup.stderr[-3000:]
-    assert "no controller answered the plant's first state within 3 s (wall) (khan: missing, pid: missing): " \
+    assert "no controller answered the plant's first state within 7 s (wall) (khan: missing, pid: missing): " \
            'the run cannot start' in sup.stderr
     assert 'Traceback' not in sup.stderr
     probe.spin_until(lambda: any('cannot start' in e.reason for e in events), 10, 'the event')
