@@ -180,7 +180,7 @@ def test_launch_refuses_a_bad_override_and_promotes_integers(ros_env, tmp_path):
     bad = hosm('launch', 'motor_position', '--duration', '0.1', '--no-record', '--timeout', '60',
                '--set', 'controller:k=abc', env=ros_env, timeout=90)
     assert bad.returncode == 1
-    assert "[controller] error: Trying to set parameter 'k' to 'abc'" in bad.stderr
+    assert "[controller] error: invalid parameters for controller: k must be a number" in bad.stderr, bad.stderr
     assert 'Traceback' not in bad.stdout + bad.stderr
     refused = hosm('launch', 'motor_position', '--duration', '0.1', '--no-record', '--timeout', '60',
                    '--set', 'controller:lam=0.1', env=ros_env, timeout=90)

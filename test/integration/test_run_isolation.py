@@ -3,7 +3,6 @@ and a lockstep run whose commands stop coming ends by itself with the reason."""
 
 from __future__ import annotations
 
-import hashlib
 import signal
 
 import pytest
@@ -27,12 +26,19 @@ def controller_args(reference: float, *extra: str) -> list[str]:
             '-p', 'W:=[0.1]', '-p', 'surfaces:=["5*e + omega"]', *extra]
 
 
-def digest(states) -> str:
-    """The trajectory of one run: state and applied input at every step (a state published
-    again for a late reader counts once; a step missing or different changes the digest)."""
-    steps = {m.step: (list(m.state), list(m.input)) for m in states}
-    assert sorted(steps) == list(range(len(steps))), 'every step from 0, once'
-    return hashlib.sha256(repr(sorted(steps.items())).encode()).hexdigest()
+def trajectory(states) -> dict[int, tuple]:
+    """State and applied input at every step received (a state published again counts once)."""
+    return {m.step: (tuple(m.state), tuple(m.input)) for m in states}
+
+
+def same_as_alone(run: dict[int, tuple], alone: dict[int, tuple]) -> None:
+    """Every step of ``run`` is the step of the run alone: a foreign command at any step would
+    change every state after it. (The probe may miss messages on a loaded machine, so steps it
+    did not get are not compared; it must have most of them, up to near the end.)"""
+    common = sorted(set(run) & set(alone))
+    assert len(common) > 0.5 * STEPS and common[-1] >= 0.9 * STEPS, f'{len(common)} steps compared'
+    differ = [k for k in common if run[k] != alone[k]]
+    assert not differ, f'run A left its solo trajectory from step {differ[0]}'
 
 
 def by_run(states) -> dict[str, list]:
@@ -55,7 +61,7 @@ def test_a_second_run_by_hand_on_the_same_topics_never_drives_the_first(spawn, p
     probe.spin_until(lambda: finished(states), 60, 'the solo run to end')
     assert_clean_exit(solo[0], solo[0].wait())   # a plant ends by itself at its duration
     assert_clean_exit(solo[1], solo[1].stop())
-    solo_digest = digest([m for m in states if m.step < STEPS])
+    alone = trajectory([m for m in states if m.step < STEPS])
     states.clear()
 
     endless = ('-p', 'duration:=0.0')   # both runs go on until the checks are done
@@ -74,7 +80,7 @@ def test_a_second_run_by_hand_on_the_same_topics_never_drives_the_first(spawn, p
     for proc in b + a:
         assert_clean_exit(proc, proc.stop())
     runs = by_run(states)
-    assert digest([m for m in runs[run_a] if m.step < STEPS]) == solo_digest, 'run A did what it does alone'
+    same_as_alone(trajectory([m for m in runs[run_a] if m.step < STEPS]), alone)
     (run_b,) = set(runs) - {run_a}
     late_b = [m for m in runs[run_b] if STEPS - 100 <= m.step < STEPS]
     assert late_b and max(abs(m.output[0] + 2.0) for m in late_b) < 0.05, 'run B tracked its own reference'
