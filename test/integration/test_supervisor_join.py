@@ -118,7 +118,6 @@ def test_a_controller_started_by_hand_joins_commands_the_plant_and_leaves(spawn,
                          'smc up, waiting to be adopted')
 
         # -- join: the name is all the user gives ------------------------------------------
-        joined_at = time.monotonic()
         result = param_set('controllers', '[khan, pid, smc]')
         assert result.returncode == 0, result.stdout + result.stderr
         probe.spin_until(lambda: status().get('smc') == STANDBY, 60, 'smc standby')
@@ -127,8 +126,9 @@ def test_a_controller_started_by_hand_joins_commands_the_plant_and_leaves(spawn,
         joined = next(e for e in events if e.kind == RECOVERED and e.from_controller == 'smc')
         assert 'smc joined' in joined.reason and joined.effective_step >= join.effective_step
         assert list(statuses.messages[-1].controllers) == ['khan', 'pid', 'smc']
-        assert any(board(s).get('smc') == UNCONFIGURED for s in statuses.since(joined_at)), \
-            'unconfigured until it answered'
+        # unconfigured until it answered: the join is announced before its first answer (the
+        # latched status keeps only its last message, so a reader may never see the short state)
+        assert events.index(join) < events.index(joined), 'joined only once it answered'
         assert 'joined run motor_switching-' in smc.stderr + smc.stdout, 'the supervisor handed its run id over'
         steps_go_on(100, 'with smc standby')
 

@@ -211,7 +211,10 @@ def test_a_recorder_killed_mid_run_never_holds_the_supervised_run(spawn, probe, 
     assert 'an observer left' in out, 'the supervisor reported the lost subscriber'
     assert 'Traceback' not in out
     assert code in (0, 1), out[-3000:]        # 1: the recorder did not exit cleanly (it was killed)
-    assert [c.step for c in commands] == list(range(last)), 'forwarded to the end, one command per step'
+    # In lockstep the plant reached step `last` only through a command for every step before it;
+    # the probe itself may miss some (it may match after the start, and lags under load)
+    steps = [c.step for c in commands]
+    assert steps == sorted(set(steps)) and steps[-1] == last - 1, 'forwarded to the end, never twice'
 
 
 def test_commands_and_states_of_another_run_are_ignored_and_reported_once(spawn, probe, tmp_path):
@@ -239,20 +242,27 @@ def test_commands_and_states_of_another_run_are_ignored_and_reported_once(spawn,
                                              plant='motor'))
     node.create_subscription(PlantState, '/plant/state', interloper, DATA_QOS)
     launch = launcher(spawn, tmp_path / 'bag', '--duration', f'{STEPS * 1e-3:g}',
-                      '--set', f'motor_plant:required_subscribers={2 + 1 + 1 + 1}')   # + recorder, probe
+                      '--set', f'motor_plant:required_subscribers={2 + 1 + 1 + 1}',   # + recorder, probe
+                      # the probe reads the forwarded and khan's commands too: wait for it there as well
+                      '--set', 'supervisor:required_subscribers=3', '--set', 'khan:required_subscribers=3')
     probe.spin_until(lambda: final(states) or launch.popen.poll() is not None, 120, 'the run to end')
     ours: dict[int, list[float]] = {}
 
     def every_command_taken() -> bool:
+        # the probe's subscriptions may match after the run started: from the first it got, to the last
         ours.update({c.step: list(c.input) for c in own if c.run_id != 'intruder'})
-        return len(forwarded) >= STEPS and all(c.step in ours for c in forwarded)
+        return any(c.step == STEPS - 1 for c in forwarded) and STEPS - 1 in ours
     with showing(launch):
         probe.spin_until(every_command_taken, 30, 'the last commands')
     code = launch.wait(60)
     out = launch.stdout + launch.stderr
     assert code == 0 and 'plant finished' in out, out[-3000:]
-    assert [c.step for c in forwarded] == list(range(STEPS)), 'one command per step: the run was unaffected'
-    assert all(list(c.input) == ours[c.step] for c in forwarded), 'every forwarded command is khan\'s own'
+    steps = [c.step for c in forwarded]
+    assert steps[0] < STEPS // 2 and steps == list(range(steps[0], STEPS)), \
+        'one command per step: the run was unaffected'
+    compared = [c for c in forwarded if c.step in ours]
+    assert len(compared) > STEPS // 2, f'{len(compared)} commands compared'
+    assert all(list(c.input) == ours[c.step] for c in compared), 'every forwarded command is khan\'s own'
     assert all(math.isfinite(u) and u != 9.9 for c in forwarded for u in c.input)
     assert not [e for e in events if e.kind == FAULT], [e.reason for e in events]
     assert out.count('a controller of another run (id intruder) publishes on /khan/command: ignored') == 1, \
