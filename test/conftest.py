@@ -196,3 +196,14 @@ def assert_clean_exit(proc: Proc, code: int) -> None:
     assert code == 0, f'{proc.name} exited with {code}\n{proc.stderr[-3000:]}'
     assert 'Traceback' not in proc.stderr + proc.stdout, proc.stderr[-3000:]
 
+
+
+def catches(pid: int, sig: int) -> bool:
+    """Whether process ``pid`` has a handler of its own for ``sig`` (its SigCgt mask in /proc):
+    the moment a process is ready to stop cleanly on that signal."""
+    try:
+        status = Path(f'/proc/{pid}/status').read_text()
+    except OSError:
+        return False
+    mask = next((line.split()[1] for line in status.splitlines() if line.startswith('SigCgt:')), '0')
+    return bool(int(mask, 16) >> (sig - 1) & 1)

@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 from rosbags.highlevel import AnyReader
 
-from conftest import Probe, executable
+from conftest import Probe, catches, executable
 
 pytestmark = pytest.mark.ros
 
@@ -35,16 +35,6 @@ CASES = [(phase, signal.SIGINT if i % 2 == 0 else signal.SIGTERM, round(_rng.ran
          for i, phase in enumerate(PHASES)]
 #: From the signal to the launcher's exit: stopping the nodes (each bounded) and the last line.
 EXIT_BOUND = 40.0
-
-
-def handles(pid: int, sig: int) -> bool:
-    """Whether process ``pid`` has a handler for ``sig`` (its SigCgt mask in /proc)."""
-    try:
-        status = Path(f'/proc/{pid}/status').read_text()
-    except OSError:
-        return False
-    mask = next((line.split()[1] for line in status.splitlines() if line.startswith('SigCgt:')), '0')
-    return bool(int(mask, 16) >> (sig - 1) & 1)
 
 
 def processes_marked(marker: str) -> list[int]:
@@ -75,7 +65,7 @@ def aim(phase: str, fraction: float, launch, *, rng_timeout: float = 60.0) -> No
     """Return at the instant of ``phase`` that ``fraction`` (0..1) picks."""
     pid = launch.popen.pid
     if phase in ('first line', 'first second'):
-        wait_for(lambda: handles(pid, signal.SIGTERM), launch, rng_timeout, 'SIGTERM handler')
+        wait_for(lambda: catches(pid, signal.SIGTERM), launch, rng_timeout, 'SIGTERM handler')
         time.sleep(fraction * (phase == 'first second'))
     elif phase == 'start-up':
         wait_for(lambda: 'hosm launch: run ' in launch.stdout, launch, rng_timeout, 'banner')

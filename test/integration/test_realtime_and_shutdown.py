@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from rosbags.highlevel import AnyReader
 
-from conftest import assert_clean_exit, executable
+from conftest import assert_clean_exit, catches, executable
 
 pytestmark = pytest.mark.ros
 
@@ -74,16 +74,6 @@ def test_a_node_stopped_by_a_signal_exits_cleanly(spawn, sig):
         assert_clean_exit(proc, proc.stop(sig))
 
 
-def _catches(pid: int, sig: int) -> bool:
-    """Whether process ``pid`` has a handler of its own for ``sig`` (SigCgt in /proc)."""
-    try:
-        status = Path(f'/proc/{pid}/status').read_text()
-    except OSError:
-        return False
-    mask = next((line.split()[1] for line in status.splitlines() if line.startswith('SigCgt:')), '0')
-    return bool(int(mask, 16) >> (sig - 1) & 1)
-
-
 def _maps(pid: int, library: str) -> bool:
     """Whether process ``pid`` has loaded a shared object whose path contains ``library``."""
     try:
@@ -95,7 +85,7 @@ def _maps(pid: int, library: str) -> bool:
 #: Milestones of a node's start-up, in order, each observable from outside the process.
 START_UP = {
     # the entry point's quiet handlers (Python itself catches SIGINT, never SIGTERM)
-    'handlers': lambda proc: _catches(proc.popen.pid, signal.SIGTERM),
+    'handlers': lambda proc: catches(proc.popen.pid, signal.SIGTERM),
     # importing rclpy: its C extension is mapped, the node does not exist yet
     'rclpy': lambda proc: _maps(proc.popen.pid, '_rclpy_pybind11'),
     # up: its start-up line is logged
