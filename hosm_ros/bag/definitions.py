@@ -12,9 +12,8 @@ from __future__ import annotations
 
 import re
 from functools import lru_cache
-from pathlib import Path
 
-from hosm_ros.bag.typestore import TypestoreError
+from hosm_ros.bag.typestore import TypestoreError, share_dir
 
 #: What separates a type's definition from those of its dependencies (rosbag2's delimiter).
 SEPARATOR = '=' * 80 + '\n'
@@ -25,16 +24,6 @@ _PRIMITIVES = frozenset({'bool', 'byte', 'char', 'float32', 'float64', 'int8', '
 _TYPE_NAME = re.compile(r'([a-zA-Z0-9_]+)/(?:msg/)?([a-zA-Z0-9_]+)')
 
 
-def _share_dir(package: str) -> Path:
-    """Where ``package`` installed its interface files (the ament index)."""
-    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-    try:
-        return Path(get_package_share_directory(package))
-    except (PackageNotFoundError, OSError, ValueError) as exc:
-        msg = f'interface package {package!r} is not installed (ament index): {exc}'
-        raise TypestoreError(msg) from exc
-
-
 @lru_cache(maxsize=None)
 def _msg_text(msgtype: str) -> str:
     """The installed ``.msg`` file of ``pkg/Name`` or ``pkg/msg/Name``."""
@@ -43,7 +32,7 @@ def _msg_text(msgtype: str) -> str:
         msg = f'{msgtype!r} is not a message type name (pkg/msg/Name)'
         raise TypestoreError(msg)
     package, name = match.groups()
-    path = _share_dir(package) / 'msg' / f'{name}.msg'
+    path = share_dir(package) / 'msg' / f'{name}.msg'
     try:
         return path.read_text(encoding='utf-8')
     except OSError as exc:

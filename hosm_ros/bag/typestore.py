@@ -18,7 +18,8 @@ class TypestoreError(LookupError):
     """A message type is not known and its definition cannot be found."""
 
 
-def _share_dir(package: str) -> Path:
+def share_dir(package: str) -> Path:
+    """Where ``package`` installed its interface files (the ament index)."""
     from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
     try:
         return Path(get_package_share_directory(package))
@@ -39,7 +40,7 @@ def typestore_with(msgtypes: list[str] | tuple[str, ...]) -> Typestore:
         if msgtype in store.fielddefs:
             continue
         package = msgtype.split('/')[0]
-        msg_dir = _share_dir(package) / 'msg'
+        msg_dir = share_dir(package) / 'msg'
         types = {}
         for path in sorted(msg_dir.glob('*.msg')):
             types.update(get_types_from_msg(path.read_text(encoding='utf-8'), f'{package}/msg/{path.stem}'))
