@@ -93,25 +93,35 @@ class Scenario:
         ``recorder_clock`` whether it listens to /clock (for its timestamps).
         """
         n = len(self.controllers)
-        supervised = self.supervisor is not None
+        supervisor = self.supervisor
+
+        def readers(names: list[str], topic: str) -> list[str]:
+            """Who must listen on ``topic`` before it starts, by name: ``names``, and the recorder."""
+            return names + [RECORDER] * recorded(topic)
+
         if node.role == 'plant':
             return {'mode': self.mode, 'duration': self.duration,
-                    'required_subscribers': n + supervised + recorded('/plant/state'),
+                    'required_subscribers': n + (supervisor is not None) + recorded('/plant/state'),
+                    'required_readers': readers([c.name for c in self.controllers]
+                                                + ([supervisor.name] if supervisor else []), '/plant/state'),
                     'required_clock_subscribers': n + recorder_clock}   # controllers' time sources
         if node.role == 'supervisor':
             plant = {**self.plant.file_parameters(), **self.plant.parameters}
             return {'mode': self.mode, 'dt': float(plant.get('dt', 1e-3)),
                     'controllers': [c.name for c in self.controllers],
                     'required_subscribers': 1 + recorded('/plant/command'),
+                    'required_readers': readers([self.plant.name], '/plant/command'),
                     'required_event_subscribers': int(recorded(f'/{node.name}/events'))}
         run: dict[str, Any] = {'use_sim_time': True}
         if node.role == 'controller':
-            if supervised:
+            if supervisor is not None:
                 run['supervised'] = True
                 run['required_subscribers'] = 1 + recorded(f'/{node.name}/command')
+                run['required_readers'] = readers([supervisor.name], f'/{node.name}/command')
                 run['required_status_subscribers'] = 1 + recorded(f'/{node.name}/status')
             else:
                 run['required_subscribers'] = 1 + recorded('/plant/command')
+                run['required_readers'] = readers([self.plant.name], '/plant/command')
                 run['required_status_subscribers'] = int(recorded(f'/{node.name}/status'))
         return run
 

@@ -13,8 +13,8 @@ rules it follows, so that they are tested offline:
   effect at, and holds the start and stall rules (:meth:`Board.start_candidate`,
   :meth:`Board.overdue`);
 - :class:`Run` is the run's state and the switch under way (:class:`Handover`);
-- :class:`StartGate` waits for the observers (recorder, viewers) at the start only, bounded by
-  ``start_timeout``, and reports one that leaves later without ever holding the loop;
+- the observers (recorder, viewers) are waited for at the start only, by
+  :class:`hosm_ros.startgate.StartGate` (the plant and the controllers use it too);
 - :class:`RunMembership` tells this run's messages from another run's (``run_id``);
 - :class:`EnvelopeMonitor` watches the active controller's sliding variable: ``|s|`` above the
   envelope in ``envelope_fraction`` of the last ``envelope_steps`` steps is a fault (a
@@ -177,6 +177,8 @@ class SupervisorSettings:
                                      '1.41 envelope)', min=0.0, max=1.0, min_exclusive=True)
     required_subscribers: int = param(1, doc='command subscribers (the plant, the recorder) to wait for before '
                                       'the first command (never again once running)', min=0)
+    required_readers: tuple[str, ...] = param([], doc='nodes that must listen on plant/command before the first '
+                                              'command, by name (a viewer cannot stand in for the recorder)')
     required_event_subscribers: int = param(0, doc='event subscribers (the recorder) to wait for before the first '
                                             'command (never again once running)', min=0)
     start_timeout: float = param(30.0, unit='s (wall)', doc='wait at most this long for the required subscribers '
@@ -491,51 +493,6 @@ class Run:
         if not started:
             return STARTING
         return RUNNING if active else HALTED
-
-
-class StartGate:
-    """Observers (the recorder, viewers) to wait for before the first command, and only then.
-
-    ``required`` maps each topic to the subscribers to wait for; :meth:`check` says whether the
-    start may go on: when they all listen, or once ``timeout`` has passed since ``created_at``
-    (then :attr:`warning` names what is missing, once). After that the gate stays open for good:
-    :meth:`losses` only reports an observer that left (a dead recorder), it never holds the loop.
-    """
-
-    def __init__(self, required: Mapping[str, int], created_at: float):
-        self.required = dict(required)
-        self.created_at = created_at
-        self.opened_at: float | None = None
-        self.warning = ''
-        self._peak: dict[str, int] = {}
-
-    @property
-    def open(self) -> bool:
-        return self.opened_at is not None
-
-    def check(self, counts: Mapping[str, int], now: float, timeout: float) -> bool:
-        self.warning = ''
-        if self.open:
-            return True
-        short = {t: (counts.get(t, 0), n) for t, n in self.required.items() if counts.get(t, 0) < n}
-        if short and not (timeout and now - self.created_at > timeout):
-            return False
-        if short:
-            shown = ', '.join(f'{t}: {have} of {need}' for t, (have, need) in short.items())
-            self.warning = (f'after {timeout:g} s (wall) not every required subscriber listens ({shown}); '
-                            'starting anyway (who joins later misses the start)')
-        self.opened_at = now
-        self._peak = dict(counts)
-        return True
-
-    def losses(self, counts: Mapping[str, int]) -> list[str]:
-        """Once open: the topics that lost subscribers since the most seen (each drop once)."""
-        if not self.open:
-            return []
-        lost = [f'{t}: {n} subscriber(s), {self._peak[t]} before: an observer left (a recorder or viewer stopped or '
-                'died); the run goes on without it' for t, n in counts.items() if n < self._peak.get(t, 0)]
-        self._peak = {t: n for t, n in counts.items()}
-        return lost
 
 
 class Verdict(enum.Enum):

@@ -12,7 +12,7 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -23,6 +23,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from hosm_ros.environment import prepare
 from hosm_ros.nodes.params import AtomicParameterService
+from hosm_ros.startgate import StartGate, node_names
 from hosm_ros.teardown import DEFAULT_BOUND, exit_within
 
 STATE_TOPIC = 'plant/state'
@@ -37,6 +38,10 @@ CLOCK_TOPIC = '/clock'
 #: Data topics: reliable, keep-last with room for a slow subscriber such as the recorder.
 DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+#: The supervisor's events, kept like /rosout: a subscriber that asks for transient-local
+#: durability (the recorder, Foxglove) gets the last 1000 even if it matched after they happened.
+EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Latched status: late joiners get the last message.
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
@@ -59,6 +64,21 @@ class HosmNode(Node):
 
     def on_stop(self, executor: Executor) -> None:
         """Called once after spinning ends, before the node is destroyed."""
+
+    def listeners(self, topic: str) -> set[str]:
+        """The names (and full names) of the nodes that subscribe to ``topic``, from the graph."""
+        return set().union(*(node_names(i.node_namespace, i.node_name)
+                             for i in self.get_subscriptions_info_by_topic(topic)))
+
+    def gate_open(self, gate: StartGate, counts: Mapping[str, int], timeout: float) -> bool:
+        """Whether ``gate`` lets this node's start go on (``counts``: matched subscribers per
+        topic); a start that goes on short of listeners after ``timeout`` is logged."""
+        if gate.open:
+            return True
+        ready = gate.check(counts, time.monotonic(), timeout, {t: self.listeners(t) for t in gate.named})
+        if gate.warning:
+            self.get_logger().warning(gate.warning)
+        return ready
 
 
 def make_executor() -> Executor:

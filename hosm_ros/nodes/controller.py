@@ -36,6 +36,7 @@ from hosm_ros.nodes.common import (COMMAND_TOPIC, DATA_QOS, STATE_TOPIC, STATUS_
                                    HosmNode, run)
 from hosm_ros.nodes.params import SchemaParameters
 from hosm_ros.runs import RunFilter
+from hosm_ros.startgate import StartGate
 from plant_sim.disturbance import DisturbanceSchedule, disturbance_parameters
 from plant_sim import MODELS
 from plant_sim.schema import Schema, param
@@ -48,6 +49,8 @@ class ControllerNodeSettings:
                       min=0.0, min_exclusive=True, read_only=True)
     required_subscribers: int = param(1, doc='command subscribers to wait for before answering', min=0)
     required_status_subscribers: int = param(0, doc='status subscribers to wait for before answering', min=0)
+    required_readers: tuple[str, ...] = param([], doc='nodes that must listen on the command topic before the '
+                                              'first answer, by name (a viewer cannot stand in for the recorder)')
     plant_model: str = param('', doc='model of the plant, for set-point checks (empty: no checks)',
                              choices=('', *MODELS), read_only=True)
     supervised: bool = param(False, doc='a supervisor forwards the commands: publish them on ~/command and '
@@ -94,7 +97,7 @@ class ControllerNode(HosmNode):
         self.create_timer(0.01, self._answer_waiting, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._failed_reason = ''
         self._runs = RunFilter(self.settings.run_id, 'plant state')
-        self._created_at = time.monotonic()
+        self._gate = StartGate({}, time.monotonic())
         self._answered = False   # once it has answered, observers never hold it again
         self._advisories: list[str] = []
         self._report_advisories()
@@ -137,17 +140,11 @@ class ControllerNode(HosmNode):
         """Before the first answer: every required subscriber listens, or ``start_timeout`` passed."""
         if self._answered:
             return True
-        s = self.settings
-        commands, statuses = self._command_pub.get_subscription_count(), self._status_pub.get_subscription_count()
-        if commands >= s.required_subscribers and statuses >= s.required_status_subscribers:
-            return True
-        if s.start_timeout and time.monotonic() - self._created_at > s.start_timeout:
-            self.get_logger().warning(
-                f'after {s.start_timeout:g} s (wall) only {commands} of {s.required_subscribers} command '
-                f'subscriber(s) and {statuses} of {s.required_status_subscribers} status subscriber(s) listen; '
-                'answering anyway')
-            return True
-        return False
+        s, command, status = self.settings, self._command_pub.topic_name, self._status_pub.topic_name
+        self._gate.required = {command: s.required_subscribers, status: s.required_status_subscribers}
+        self._gate.readers = {command: s.required_readers}
+        return self.gate_open(self._gate, {command: self._command_pub.get_subscription_count(),
+                                           status: self._status_pub.get_subscription_count()}, s.start_timeout)
 
     def _answer_waiting(self) -> None:
         if self._waiting is not None and self._ready():

@@ -45,6 +45,7 @@ from hosm_ros.nodes.common import CLOCK_TOPIC, COMMAND_TOPIC, DATA_QOS, STATE_TO
 from hosm_ros.nodes.params import SchemaParameters
 from hosm_ros.runs import ADVICE, RunFilter, new_run_id
 from hosm_ros.scenario import PLANT_EXECUTABLES
+from hosm_ros.startgate import StartGate
 from plant_sim import MODELS, ModelError, Simulation, SimulationSettings
 from plant_sim.disturbance import DisturbanceSchedule, disturbance_parameters
 from plant_sim.schema import Schema, SchemaError, param
@@ -59,6 +60,8 @@ class PlantNodeSettings:
                       choices=('lockstep', 'realtime'), read_only=True)
     duration: float = param(0.0, unit='s', doc='sim time after which the run ends (0: run until stopped)', min=0.0)
     required_subscribers: int = param(1, doc='state subscribers to wait for before step 0', min=0)
+    required_readers: tuple[str, ...] = param([], doc='nodes that must listen on plant/state before step 0, by '
+                                              'name (a viewer that listens cannot stand in for the recorder)')
     required_clock_subscribers: int = param(0, doc='/clock subscribers to wait for before step 0', min=0)
     initial_state: tuple[float, ...] = param([], doc='x(0) (empty: the model\'s documented start)', read_only=True)
     resend_period: float = param(5.0, unit='s (wall)', doc='lockstep: publish an unanswered state again after '
@@ -139,7 +142,8 @@ class PlantNode(HosmNode):
         self._held_u = self.sim.u
         self._held_step = -1
         self._clock_start: float | None = None
-        self._created_at = self._awaiting_since = time.monotonic()
+        self._awaiting_since = time.monotonic()
+        self._gate = StartGate({}, self._awaiting_since)
         self._ending = ''
         self._graph_checked_at = 0.0
         self._graph_reported: set[str] = set()
@@ -149,7 +153,8 @@ class PlantNode(HosmNode):
             self.create_timer(self.dt, self._realtime_tick, clock=steady)
         self.get_logger().info(
             f'{model.name} plant, {self.settings.mode}, dt={self.dt:g} s, run {self.run_id}, '
-            f'waiting for {self.settings.required_subscribers} subscriber(s)')
+            f'waiting for {self.settings.required_subscribers} subscriber(s)'
+            + (f' ({", ".join(self.settings.required_readers)})' if self.settings.required_readers else ''))
 
     # -- parameters -------------------------------------------------------------------
     def _settings_changed(self, changes: dict[str, Any]) -> None:
@@ -168,17 +173,11 @@ class PlantNode(HosmNode):
     # -- stepping ---------------------------------------------------------------------
     def _ready(self) -> bool:
         """Before step 0: every required subscriber listens, or ``start_timeout`` has passed."""
-        s = self.settings
-        states, clocks = self._state_pub.get_subscription_count(), self._clock_pub.get_subscription_count()
-        if states >= s.required_subscribers and clocks >= s.required_clock_subscribers:
-            return True
-        if s.start_timeout and time.monotonic() - self._created_at > s.start_timeout:
-            self.get_logger().warning(
-                f'after {s.start_timeout:g} s (wall) only {states} of {s.required_subscribers} state subscriber(s) '
-                f'and {clocks} of {s.required_clock_subscribers} /clock subscriber(s) listen; starting anyway '
-                '(whoever joins later misses the start)')
-            return True
-        return False
+        s, state, clock = self.settings, self._state_pub.topic_name, self._clock_pub.topic_name
+        self._gate.required = {state: s.required_subscribers, clock: s.required_clock_subscribers}
+        self._gate.readers = {state: s.required_readers}
+        return self.gate_open(self._gate, {state: self._state_pub.get_subscription_count(),
+                                           clock: self._clock_pub.get_subscription_count()}, s.start_timeout)
 
     def _check_graph(self) -> None:
         """Once a second: a second plant on plant/state or a second commander on plant/command

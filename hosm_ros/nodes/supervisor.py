@@ -49,12 +49,13 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from hosm_msgs.msg import ControlCommand, ControllerStatus, PlantState, SupervisorEvent, SupervisorStatus
 from hosm_msgs.srv import SetActive, SwitchController
-from hosm_ros.nodes.common import (COMMAND_TOPIC, DATA_QOS, STATE_TOPIC, SUPERVISOR_EVENTS_TOPIC,
+from hosm_ros.nodes.common import (COMMAND_TOPIC, DATA_QOS, EVENTS_QOS, STATE_TOPIC, SUPERVISOR_EVENTS_TOPIC,
                                    SUPERVISOR_STATUS_TOPIC, HosmNode, run)
 from hosm_ros.nodes.params import SchemaParameters
+from hosm_ros.startgate import StartGate
 from hosm_ros.supervision import (ACTIVATING, ACTIVE, FAILED, FAULTED, FINISHED, HALTED, HANDING_OVER, MISSING,
                                   RUNNING, STANDBY, STARTING, SUPERVISOR_SCHEMA, UNCONFIGURED, Board,
-                                  EnvelopeMonitor, Handover, Request, Run, RunMembership, StartGate,
+                                  EnvelopeMonitor, Handover, Request, Run, RunMembership,
                                   SupervisorSettings, SwitchRefused, Verdict)
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -115,9 +116,9 @@ class SupervisorNode(HosmNode):
         self._last_event = ''
         self._plant_pub = self.create_publisher(ControlCommand, COMMAND_TOPIC, DATA_QOS)
         self._status_pub = self.create_publisher(SupervisorStatus, SUPERVISOR_STATUS_TOPIC, LATCHED)
-        self._events_pub = self.create_publisher(SupervisorEvent, SUPERVISOR_EVENTS_TOPIC, DATA_QOS)
-        self.gate = StartGate({self._plant_pub.topic_name: s.required_subscribers,
-                               self._events_pub.topic_name: s.required_event_subscribers}, now)
+        self._events_pub = self.create_publisher(SupervisorEvent, SUPERVISOR_EVENTS_TOPIC, EVENTS_QOS)
+        self.gate = StartGate({}, now)
+        self._aim_gate()
         self._state_topic = self.create_subscription(PlantState, STATE_TOPIC, self._on_state, DATA_QOS).topic_name
         self._set_active = {}
         self._command_subs = {}
@@ -162,8 +163,7 @@ class SupervisorNode(HosmNode):
         self.settings = SUPERVISOR_SCHEMA.build(SupervisorSettings, self._params.values)
         self.envelope = EnvelopeMonitor(self.settings.envelope, self.settings.envelope_steps,
                                         self.settings.envelope_fraction)
-        self.gate.required = {self._plant_pub.topic_name: self.settings.required_subscribers,
-                              self._events_pub.topic_name: self.settings.required_event_subscribers}
+        self._aim_gate()
         if 'controllers' in changes and tuple(changes['controllers']) != tuple(self.board.states):
             self._change_controllers(changes['controllers'])
         target = changes.get('active_controller')
@@ -341,14 +341,15 @@ class SupervisorNode(HosmNode):
         return {self._plant_pub.topic_name: self._plant_pub.get_subscription_count(),
                 self._events_pub.topic_name: self._events_pub.get_subscription_count()}
 
+    def _aim_gate(self) -> None:
+        """The listeners the start waits for, from the settings."""
+        s, plant = self.settings, self._plant_pub.topic_name
+        self.gate.required = {plant: s.required_subscribers, self._events_pub.topic_name: s.required_event_subscribers}
+        self.gate.readers = {plant: s.required_readers}
+
     def _observers_ready(self) -> bool:
         """Before the first command: the required subscribers listen, or start_timeout passed."""
-        if self.gate.open:
-            return True
-        ready = self.gate.check(self._observer_counts(), time.monotonic(), self.settings.start_timeout)
-        if self.gate.warning:
-            self.get_logger().warning(self.gate.warning)
-        return ready
+        return self.gate_open(self.gate, self._observer_counts(), self.settings.start_timeout)
 
     def _try_forward(self) -> None:
         """Forward the active controller's command for the state the plant waits for, or carry

@@ -12,7 +12,7 @@ pytestmark = pytest.mark.ros
 def test_physical_motor_by_parameter_under_khans_law(spawn, probe, ros_env):
     from hosm_msgs.msg import ControllerStatus, PlantState
     plant = spawn([executable('plant'), '--ros-args', '-p', 'model:=motor_physical', '-p', 'dt:=0.0005', '-p', 'substeps:=10',
-                   '-p', 'required_subscribers:=2'], 'plant')
+                   '-p', 'required_subscribers:=2', '-p', 'required_readers:=[controller, probe]'], 'plant')
     # QUBE-Servo 2 position in rad: s = 20 (theta - 1) + omega; relay gains in volts
     controller = spawn([executable('controller'), '--ros-args', '-p', 'dt:=0.0005', '-p', 'reference:=[1.0]',
                         '-p', 'surfaces:=["20*e + omega"]', '-p', 'u0:=1.0', '-p', 'lam:=1.5',

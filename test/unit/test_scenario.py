@@ -19,12 +19,27 @@ def test_the_default_scenario_loads():
     everything = lambda topic: True  # noqa: E731
     run = scn.node_parameters(scn.plant, everything, True)
     assert run['required_subscribers'] == 2          # the controller and the recorder
+    assert run['required_readers'] == ['controller', 'recorder']
     assert run['required_clock_subscribers'] == 2    # the controller's time source and the recorder
     assert scn.node_parameters(scn.controllers[0], everything, True) == {
-        'use_sim_time': True, 'required_subscribers': 2, 'required_status_subscribers': 1}
+        'use_sim_time': True, 'required_subscribers': 2, 'required_readers': ['motor_plant', 'recorder'],
+        'required_status_subscribers': 1}
     only_plant = lambda topic: topic.startswith('/plant/')  # noqa: E731
     assert scn.node_parameters(scn.controllers[0], only_plant, True)['required_status_subscribers'] == 0
-    assert scn.node_parameters(scn.plant)['required_subscribers'] == 1   # no recorder
+    unrecorded = scn.node_parameters(scn.plant)
+    assert unrecorded['required_subscribers'] == 1 and unrecorded['required_readers'] == ['controller']
+
+
+def test_a_supervised_run_names_every_reader_of_each_start():
+    scn = scenario.load(scenario.find('motor_switching', PARAMS), PARAMS)
+    everything = lambda topic: True  # noqa: E731
+    names = [c.name for c in scn.controllers]
+    assert scn.node_parameters(scn.plant, everything)['required_readers'] == [*names, 'supervisor', 'recorder']
+    assert scn.node_parameters(scn.supervisor, everything)['required_readers'] == [scn.plant.name, 'recorder']
+    for c in scn.controllers:
+        run = scn.node_parameters(c, everything)
+        assert run['required_readers'] == ['supervisor', 'recorder'] and run['supervised']
+        assert len(run['required_readers']) == run['required_subscribers']
 
 
 def test_parameter_files_are_merged_for_the_node():

@@ -1,5 +1,5 @@
 """The supervisor's rules, offline: its states and their transitions, requests, their step,
-refusals, the start with a missing controller, stalls, observers, run ids, the envelope."""
+refusals, the start with a missing controller, stalls, run ids, the envelope."""
 
 import itertools
 import math
@@ -9,7 +9,7 @@ import pytest
 from hosm_ros.supervision import (
     ACTIVATING, ACTIVE, CONTROLLER_TRANSITIONS, FAILED, FAULTED, FINISHED, HALTED, HANDING_OVER, LEAVE_RULES,
     MISSING, RUN_TRANSITIONS, RUNNING, STANDBY, STARTING, SUPERVISOR_SCHEMA, UNCONFIGURED, Board, ControllerState,
-    EnvelopeMonitor, Handover, IllegalTransition, Request, Run, RunMembership, RunState, StartGate, SwitchRefused,
+    EnvelopeMonitor, Handover, IllegalTransition, Request, Run, RunMembership, RunState, SwitchRefused,
     Verdict)
 
 
@@ -256,34 +256,6 @@ def test_a_stall_fails_the_active_controller_and_in_lockstep_the_silent_standby_
     assert board.active == 'a'
     board.fail('a')
     assert board.active == '', 'a failed controller is not in charge'
-
-
-# -- observers --------------------------------------------------------------------------
-def test_observers_are_waited_for_at_the_start_only_and_at_most_start_timeout():
-    gate = StartGate({'/plant/command': 2, '/supervisor/events': 1}, created_at=100.0)
-    counts = {'/plant/command': 1, '/supervisor/events': 0}
-    assert not gate.check(counts, 110.0, timeout=30.0) and not gate.open
-    assert gate.check(counts, 131.0, timeout=30.0) and gate.opened_at == 131.0
-    assert '/plant/command: 1 of 2' in gate.warning and '/supervisor/events: 0 of 1' in gate.warning
-    assert 'after 30 s' in gate.warning and 'starting anyway' in gate.warning
-    assert gate.check({'/plant/command': 0, '/supervisor/events': 0}, 132.0, 30.0), 'open for good'
-    assert gate.warning == '', 'said once'
-    forever = StartGate({'/plant/command': 1}, created_at=0.0)
-    assert not forever.check({'/plant/command': 0}, 1e6, timeout=0.0), '0: wait for ever'
-    assert forever.check({'/plant/command': 1}, 1e6, timeout=0.0) and forever.warning == ''
-
-
-def test_an_observer_that_leaves_is_reported_once_and_never_closes_the_gate():
-    gate = StartGate({'/plant/command': 2}, created_at=0.0)
-    assert gate.losses({'/plant/command': 2}) == [], 'nothing to report before the start'
-    assert gate.check({'/plant/command': 2}, 1.0, 30.0)
-    assert gate.losses({'/plant/command': 2}) == []
-    (lost,) = gate.losses({'/plant/command': 1})
-    assert '/plant/command: 1 subscriber(s), 2 before' in lost and 'the run goes on' in lost
-    assert gate.losses({'/plant/command': 1}) == [], 'each drop once'
-    assert gate.losses({'/plant/command': 3}) == []          # a viewer joins
-    assert len(gate.losses({'/plant/command': 2})) == 1      # ... and leaves
-    assert gate.check({'/plant/command': 0}, 2.0, 30.0)
 
 
 # -- run ids ----------------------------------------------------------------------------
