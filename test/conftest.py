@@ -148,9 +148,12 @@ class Probe:
         self.executor.add_node(self.node)
 
     def collect(self, msg_type, topic: str) -> list:
-        from hosm_ros.nodes.common import DATA_QOS
+        """Every message on ``topic`` from now on; on the supervisor's events (transient-local)
+        also those published before the probe matched the supervisor."""
+        from hosm_ros.nodes.common import DATA_QOS, EVENTS_QOS
         messages: list = []
-        self.node.create_subscription(msg_type, topic, messages.append, DATA_QOS)
+        qos = EVENTS_QOS if topic.endswith('/events') else DATA_QOS
+        self.node.create_subscription(msg_type, topic, messages.append, qos)
         return messages
 
     def spin_until(self, condition: Callable[[], bool], timeout: float, what: str) -> None:

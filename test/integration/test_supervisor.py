@@ -151,7 +151,10 @@ def running(ros_env, tmp_path):
     for r in runs:
         if r.proc.poll() is None:
             r.proc.send_signal(signal.SIGKILL)
-            r.proc.wait()
+        if r.proc.stdout is not None and not r.proc.stdout.closed:
+            out, err = r.proc.communicate(timeout=60)
+            print(out[-4000:], err[-4000:])       # shown by pytest when the test failed
+        r.proc.wait()
 
 
 def test_switch_by_service_and_by_parameter_and_refusals(ros_env, probe, running):

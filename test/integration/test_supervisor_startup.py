@@ -190,11 +190,12 @@ def test_a_recorder_killed_mid_run_never_holds_the_supervised_run(spawn, probe, 
     launch = launcher(spawn, tmp_path / 'bag', '--duration', '600')
     with showing(launch):
         probe.spin_until(lambda: len(commands) > 300, 90, 'the recorded run to be under way')
-    readers = probe.node.count_subscribers('/plant/command')     # the plant, the recorder, the probe
+    def recorder_listens() -> bool:
+        return any(i.node_name == 'recorder' for i in probe.node.get_subscriptions_info_by_topic('/plant/command'))
+    probe.spin_until(recorder_listens, 30, "the probe to see the recorder's subscription")
     os.kill(child(launch, 'recorder'), signal.SIGKILL)
     # DDS drops the dead reader once its lease ends (10-20 s): from then on nobody may wait for it
-    probe.spin_until(lambda: probe.node.count_subscribers('/plant/command') < readers, 60,
-                     'DDS to drop the dead recorder')
+    probe.spin_until(lambda: not recorder_listens(), 60, 'DDS to drop the dead recorder')
     n = len(commands)
     probe.spin_until(lambda: len(commands) > n + 500, 60, 'the supervisor to go on forwarding')
     # end the run a little later: the plant's duration is live
