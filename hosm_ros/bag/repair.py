@@ -3,7 +3,9 @@
 The recorder writes MCAP chunks as they fill and every ``flush_period`` (and commits sqlite3
 as often), so a SIGKILL or a power cut leaves whole chunks on disk. :func:`reindex` reads
 every complete record, skips the truncated tail, and writes a new, complete bag (storage
-index, summary, metadata.yaml) next to the damaged one, which it never modifies.
+index, summary, metadata.yaml) next to the damaged one, which it never modifies, with the
+recorder's own :class:`BagWriter` (CRCs, the rosbag2 metadata record, this distro) and the
+message definitions the damaged bag holds.
 
 MCAP files are read with the ``mcap`` library's ``StreamReader`` (record by record, one
 chunk in memory at a time, chunk CRCs checked where the writer set them); a record cut by
@@ -27,13 +29,12 @@ from mcap.records import Chunk, DataEnd, Footer, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from zstandard import ZstdError
 from rosbags.interfaces import Qos
-from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_typestore
 
 from hosm_ros.bag.reader import MCAP_MAGIC as MAGIC
 from hosm_ros.bag.reader import definition_types
-from hosm_ros.bag.writer import BagError
+from hosm_ros.bag.writer import BagError, BagWriter, QosInfo
 
 if sys.version_info >= (3, 14):
     from compression import zstd
@@ -220,14 +221,13 @@ def reindex(bag: Path, output: Path | None = None,
     if output.exists():
         msg = f'{output} exists already; choose another --output'
         raise BagError(msg)
-    plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
-    writer = Writer(output, version=9, storage_plugin=plugin)
+    # the recorder's own writer: CRCs, the rosbag2 metadata record, this distro
+    writer = BagWriter(output, storage, 'zstd' if storage == 'mcap' else 'none')
     counts: dict[str, int] = {}
     lost = chunks = 0
     total = sum(f.stat().st_size for f in files)
     try:
-        writer.open()
-        connections: dict[tuple[str, str], object] = {}
+        topics: dict[str, str] = {}
         done = 0
         for path in files:
             def read(n: int, offset: int = done) -> None:
@@ -237,18 +237,19 @@ def reindex(bag: Path, output: Path | None = None,
             done += path.stat().st_size
             lost += found.lost_bytes
             chunks += found.chunks
-            local = {}
-            for cid, ch in found.channels.items():
-                key = (ch.topic, ch.msgtype)
-                if key not in connections:
-                    connections[key] = writer.add_connection(
-                        ch.topic, ch.msgtype, msgdef=ch.msgdef, rihs01=ch.digest or rihs01(ch.msgtype, ch.msgdef),
-                        serialization_format=ch.serialization_format, offered_qos_profiles=ch.qos)
-                local[cid] = connections[key]
+            for ch in found.channels.values():
+                if ch.serialization_format != 'cdr':
+                    msg = f'{ch.topic} is {ch.serialization_format!r}, not cdr: not recovered'
+                    raise BagError(msg)
+                if topics.setdefault(ch.topic, ch.msgtype) != ch.msgtype:
+                    msg = f'{ch.topic} has two types in {bag} ({topics[ch.topic]}, {ch.msgtype}): not recovered'
+                    raise BagError(msg)
+                writer.add_topic(ch.topic, ch.msgtype, [QosInfo.from_rosbags(q) for q in ch.qos],
+                                 msgdef=ch.msgdef, digest=ch.digest or rihs01(ch.msgtype, ch.msgdef))
             for cid, stamp, data in sorted(found.messages, key=lambda m: m[1]):
-                conn = local[cid]
-                writer.write(conn, stamp, data)
-                counts[conn.topic] = counts.get(conn.topic, 0) + 1
+                topic = found.channels[cid].topic
+                writer.write(topic, stamp, data)
+                counts[topic] = counts.get(topic, 0) + 1
         writer.close()
         if progress:
             progress(total, total)

@@ -71,6 +71,14 @@ class QosInfo:
     liveliness_lease_ns: int
     avoid_ros_namespace_conventions: bool = False
 
+    @classmethod
+    def from_rosbags(cls, qos: Qos) -> QosInfo:
+        def ns(t: QosTime) -> int:
+            return t.sec * 1_000_000_000 + t.nsec
+        return cls(qos.history.value, qos.depth, qos.reliability.value, qos.durability.value, ns(qos.deadline),
+                   ns(qos.lifespan), qos.liveliness.value, ns(qos.liveliness_lease_duration),
+                   qos.avoid_ros_namespace_conventions)
+
     def to_rosbags(self) -> Qos:
         def t(ns: int) -> QosTime:
             return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
@@ -142,6 +150,7 @@ class _StorageFile(Protocol):
     def size(self) -> int: ...
     def flush(self) -> None: ...
     def close(self, serialized_metadata: str, distro: str) -> None: ...
+    def abort(self) -> None: ...
 
 
 #: Bytes a Message record adds to its data (opcode, length, channel, sequence, two times).
@@ -192,6 +201,9 @@ class _McapFile:
         self._mcap.flush()           # the last chunk first: the metadata record follows every message
         self._mcap.add_metadata('rosbag2', {'serialized_metadata': serialized_metadata, 'ROS_DISTRO': distro})
         self._mcap.finish()
+        self._file.close()
+
+    def abort(self) -> None:
         self._file.close()
 
 
@@ -267,6 +279,9 @@ class _Sqlite3File:
             self._db.commit()
         self._db.close()
 
+    def abort(self) -> None:
+        self._db.close()
+
 
 class BagWriter:
     """A rosbag2 writer that takes serialized CDR messages topic by topic.
@@ -329,13 +344,15 @@ class BagWriter:
         self._file.close(_yaml_text(self._metadata()).strip(), self.distro)
 
     # -- topics and messages ----------------------------------------------------------------
-    def add_topic(self, topic: str, msgtype: str, qos: Sequence[QosInfo] = ()) -> None:
-        """Record ``topic``: its definition (the installed .msg text) and type hash go in the bag."""
+    def add_topic(self, topic: str, msgtype: str, qos: Sequence[QosInfo] = (), *,
+                  msgdef: str | None = None, digest: str | None = None) -> None:
+        """Record ``topic``: its definition and type hash go in the bag, the installed .msg text's
+        unless given (a recovered bag keeps the definitions it was recorded with)."""
         if topic in self.topics:
             return
         try:
-            digest = typestore_with([msgtype]).hash_rihs01(msgtype)
-            msgdef = ros2msg_definition(msgtype)
+            digest = digest or typestore_with([msgtype]).hash_rihs01(msgtype)
+            msgdef = msgdef if msgdef is not None else ros2msg_definition(msgtype)
         except TypestoreError as exc:
             raise BagError(str(exc)) from exc
         info = _Topic(msgtype, tuple(qos), msgdef, digest)
@@ -370,6 +387,13 @@ class BagWriter:
         tmp = self.path / 'metadata.yaml.tmp'
         tmp.write_text(text, encoding='utf-8')
         tmp.replace(self.path / 'metadata.yaml')
+
+    def abort(self) -> None:
+        """Give up: close the open storage file as it is, write no metadata (the caller removes
+        the bag)."""
+        if not self.closed:
+            self.closed = True
+            self._file.abort()
 
     def _metadata(self) -> dict:
         """rosbag2 metadata (version 9) of the splits written so far, under their final names."""

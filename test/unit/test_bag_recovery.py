@@ -105,3 +105,24 @@ def test_something_that_is_not_mcap_is_refused(tmp_path):
     (bag / 'x.mcap').write_bytes(b'PK\x03\x04 a zip file, not a bag')
     with pytest.raises(BagError, match='not an MCAP file'):
         reindex(bag)
+
+
+def test_a_recovered_bag_is_written_as_the_recorder_writes_one(intact, tmp_path):
+    """CRCs that a checking reader verifies, the distro, and the definitions the bag came with
+    (not the installed ones): the recovered file holds the schema of the damaged one."""
+    from hosm_ros.environment import ros_distro
+    copy = tmp_path / 'copy.mcap'
+    shutil.copy(intact, copy)
+    report = reindex(copy)
+    meta = info(report.output)
+    assert meta.distro == ros_distro() != "rosbags"
+    (recovered,) = report.output.glob('*.mcap')
+    with intact.open('rb') as a, recovered.open('rb') as b:
+        before, after = make_reader(a).get_summary(), make_reader(b).get_summary()
+        assert [s.data for s in after.schemas.values()] == [s.data for s in before.schemas.values()]
+        assert sum(1 for _ in make_reader(b, validate_crcs=True).iter_messages()) == STEPS
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+    with recovered.open('rb') as b:
+        chunks = [r for r in StreamReader(b, skip_magic=False, emit_chunks=True).records if isinstance(r, Chunk)]
+    assert chunks and all(c.uncompressed_crc != 0 for c in chunks), 'every chunk has its CRC'
