@@ -104,6 +104,7 @@ class Scenario:
                     'required_subscribers': n + (supervisor is not None) + recorded('/plant/state'),
                     'required_readers': readers([c.name for c in self.controllers]
                                                 + ([supervisor.name] if supervisor else []), '/plant/state'),
+                    'required_signal_readers': readers([], '/plant/signals'),
                     'required_clock_subscribers': n + recorder_clock}   # controllers' time sources
         if node.role == 'supervisor':
             plant = {**self.plant.file_parameters(), **self.plant.parameters}

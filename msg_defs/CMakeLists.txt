@@ -6,12 +6,17 @@ find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(builtin_interfaces REQUIRED)
 
+# Every plant model's <Model>Signals.msg, written by tools/gen_signal_msgs.py from plant_sim.
+file(GLOB _hosm_signals RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}" CONFIGURE_DEPENDS "msg/*Signals.msg")
+list(SORT _hosm_signals)
+
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PlantState.msg"
   "msg/ControlCommand.msg"
   "msg/ControllerStatus.msg"
   "msg/SupervisorStatus.msg"
   "msg/SupervisorEvent.msg"
+  ${_hosm_signals}
   "srv/SwitchController.srv"
   "srv/SetActive.srv"
   DEPENDENCIES std_msgs builtin_interfaces

@@ -1,6 +1,8 @@
 """Plant node: a ``plant_sim`` model stepped in lockstep with its controller, or in real time.
 
-Publishes ``plant/state`` (hosm_msgs/PlantState) and ``/clock``; subscribes to
+Publishes ``plant/state`` (hosm_msgs/PlantState) and ``/clock``, and, while somebody listens,
+``plant/signals``: the same state as the model's own message, each signal a field
+(hosm_msgs/<Model>Signals, see ``plant_sim.signals``), for viewers that plot by name; subscribes to
 ``plant/command`` (hosm_msgs/ControlCommand, one entry per model input). Parameters: the node
 settings below, the model's parameters (``plant_sim``'s dataclass for the model) and the
 simulation settings, all validated. Each disturbance input ``d`` (``load_torque``, ``leak1``,
@@ -30,6 +32,7 @@ from __future__ import annotations
 
 import array
 import dataclasses
+import importlib
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -49,6 +52,9 @@ from hosm_ros.startgate import StartGate
 from plant_sim import MODELS, ModelError, Simulation, SimulationSettings
 from plant_sim.disturbance import DisturbanceSchedule, disturbance_parameters
 from plant_sim.schema import Schema, SchemaError, param
+from plant_sim.signals import TOPIC as SIGNALS_TOPIC
+from plant_sim.signals import fields as signal_fields
+from plant_sim.signals import message_name
 
 
 @dataclass(frozen=True)
@@ -62,6 +68,8 @@ class PlantNodeSettings:
     required_subscribers: int = param(1, doc='state subscribers to wait for before step 0', min=0)
     required_readers: tuple[str, ...] = param([], doc='nodes that must listen on plant/state before step 0, by '
                                               'name (a viewer that listens cannot stand in for the recorder)')
+    required_signal_readers: tuple[str, ...] = param([], doc='nodes that must listen on plant/signals before '
+                                                     'step 0, by name (the recorder)')
     required_clock_subscribers: int = param(0, doc='/clock subscribers to wait for before step 0', min=0)
     initial_state: tuple[float, ...] = param([], doc='x(0) (empty: the model\'s documented start)', read_only=True)
     resend_period: float = param(5.0, unit='s (wall)', doc='lockstep: publish an unanswered state again after '
@@ -131,6 +139,11 @@ class PlantNode(HosmNode):
         self.dt = sim_settings.dt
 
         self._state_pub = self.create_publisher(PlantState, STATE_TOPIC, DATA_QOS)
+        # the same state by name, for viewers (published only while somebody listens)
+        signals_type = getattr(importlib.import_module('hosm_msgs.msg'), message_name(self.settings.model))
+        self._signals_pub = self.create_publisher(signals_type, SIGNALS_TOPIC, DATA_QOS)
+        self._signals = signals_type()
+        self._signal_fields = signal_fields(model_type)
         self._clock_pub = self.create_publisher(ClockMsg, CLOCK_TOPIC, DATA_QOS)
         self.create_subscription(ControlCommand, COMMAND_TOPIC, self._on_command, DATA_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -174,10 +187,13 @@ class PlantNode(HosmNode):
     def _ready(self) -> bool:
         """Before step 0: every required subscriber listens, or ``start_timeout`` has passed."""
         s, state, clock = self.settings, self._state_pub.topic_name, self._clock_pub.topic_name
-        self._gate.required = {state: s.required_subscribers, clock: s.required_clock_subscribers}
-        self._gate.readers = {state: s.required_readers}
+        signals = self._signals_pub.topic_name
+        self._gate.required = {state: s.required_subscribers, clock: s.required_clock_subscribers,
+                               signals: len(s.required_signal_readers)}
+        self._gate.readers = {state: s.required_readers, signals: s.required_signal_readers}
         return self.gate_open(self._gate, {state: self._state_pub.get_subscription_count(),
-                                           clock: self._clock_pub.get_subscription_count()}, s.start_timeout)
+                                           clock: self._clock_pub.get_subscription_count(),
+                                           signals: self._signals_pub.get_subscription_count()}, s.start_timeout)
 
     def _check_graph(self) -> None:
         """Once a second: a second plant on plant/state or a second commander on plant/command
@@ -231,10 +247,21 @@ class PlantNode(HosmNode):
         msg.commands_missed, msg.commands_late, msg.commands_rejected = self.missed, self.late, self.rejected
         self._state_msg = msg
         self._state_pub.publish(msg)
+        if self._signals_pub.get_subscription_count():
+            self._publish_signals(msg)
         self._last_publish = self._awaiting_since = time.monotonic()
         self._readers_at_publish = self._state_pub.get_subscription_count()
         if msg.final:
             self._finish()
+
+    def _publish_signals(self, state: PlantState) -> None:
+        """``state`` on plant/signals, each signal a field of the model's message."""
+        signals, groups = self._signals, {'state': state.state, 'output': state.output, 'input': state.input,
+                                          'disturbance': state.disturbance}
+        signals.header, signals.step, signals.run_id = state.header, state.step, state.run_id
+        for field, group, index in self._signal_fields:
+            setattr(signals, field, groups[group][index])
+        self._signals_pub.publish(signals)
 
     def _finish(self) -> None:
         wall = time.monotonic() - self._started_at
@@ -244,7 +271,7 @@ class PlantNode(HosmNode):
             f'{wall:.3f} s wall clock ({self.sim.k / wall:.0f} steps/s); commands missed {self.missed}, '
             f'late {self.late}, rejected {self.rejected}{foreign}')
         timeout = Duration(seconds=ACK_TIMEOUT)
-        for pub in (self._state_pub, self._clock_pub):
+        for pub in (self._state_pub, self._signals_pub, self._clock_pub):
             pub.wait_for_all_acked(timeout)
         self._finished_at = time.monotonic()
 

@@ -154,7 +154,7 @@ def test_recorder_topic_selection_and_splits(tmp_path, ros_env):
     assert result.returncode == 0, result.stderr[-2000:]
     from hosm_ros.bag.reader import info as bag_info
     bag_meta = bag_info(bag)
-    assert {t.name for t in bag_meta.topics} == {'/plant/state', '/plant/command'}
+    assert {t.name for t in bag_meta.topics} == {'/plant/state', '/plant/signals', '/plant/command'}
     assert bag_meta.storage == 'sqlite3' and len(bag_meta.files) >= 3
     stamps = [(t, m.step) for _, t, m in messages(bag, ['/plant/state'])]
     assert [k for _, k in stamps] == list(range(601))

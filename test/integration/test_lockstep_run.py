@@ -18,12 +18,13 @@ DURATION = 1.0      # s of sim time
 STEPS = 1000        # at dt = 1 ms
 RECORDED = {
     '/plant/state': 'hosm_msgs/msg/PlantState',
+    '/plant/signals': 'hosm_msgs/msg/MotorSignals',
     '/plant/command': 'hosm_msgs/msg/ControlCommand',
     '/controller/status': 'hosm_msgs/msg/ControllerStatus',
     '/clock': 'rosgraph_msgs/msg/Clock',
     '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',
 }
-DETERMINISTIC = ('/plant/state', '/plant/command', '/controller/status', '/clock')
+DETERMINISTIC = ('/plant/state', '/plant/signals', '/plant/command', '/controller/status', '/clock')
 
 
 def launch(bag: Path, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
@@ -88,6 +89,7 @@ def test_counts_match_the_steps(two_runs):
             if hasattr(msg, 'step'):
                 steps.setdefault(conn.topic, []).append(int(msg.step))
     assert steps['/plant/state'] == list(range(STEPS + 1))
+    assert steps['/plant/signals'] == list(range(STEPS + 1)), 'every state by name too, from step 0'
     assert finals == [False] * STEPS + [True]
     assert steps['/plant/command'] == list(range(STEPS))
     assert steps['/controller/status'] == list(range(STEPS))
@@ -128,11 +130,17 @@ def test_an_independent_mcap_reader_decodes_from_the_embedded_schemas(two_runs):
         assert summary is not None and summary.chunk_indexes, 'the file is indexed'
         assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
         assert reader.get_header().profile == 'ros2'
-        outputs = {}
-        for _schema, _channel, _message, decoded in reader.iter_decoded_messages(topics=['/plant/state']):
-            outputs[decoded.step] = list(decoded.output)
+        outputs, named = {}, {}
+        for _schema, channel, _message, decoded in reader.iter_decoded_messages(
+                topics=['/plant/state', '/plant/signals']):
+            if channel.topic == '/plant/state':
+                outputs[decoded.step] = list(decoded.output)
+            else:
+                named[decoded.step] = [decoded.output_theta, decoded.output_omega, decoded.output_theta_deg,
+                                       decoded.output_speed_rpm]
     assert len(outputs) == STEPS + 1
     assert len(outputs[STEPS]) == 4
+    assert named == outputs, 'the signals by name, decoded from the embedded schema alone'
 
 
 def test_hosm_bag_info_reports_topics_and_counts(two_runs, ros_env):

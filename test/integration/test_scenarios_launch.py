@@ -34,17 +34,26 @@ def test_scenario_runs_and_records(ros_env, tmp_path, name):
     with AnyReader([bag]) as reader:
         topics = {c.topic for c in reader.connections}
         scn = scenario.load(PARAMS / 'scenarios' / f'{name}.yaml', PARAMS)
-        expected = {'/plant/state', '/plant/command', '/clock', *(f'/{c.name}/status' for c in scn.controllers)}
+        expected = {'/plant/state', '/plant/signals', '/plant/command', '/clock',
+                    *(f'/{c.name}/status' for c in scn.controllers)}
         if scn.supervisor is not None:
             expected |= {'/supervisor/status', '/supervisor/events'}
         assert expected <= topics, topics
-        conns = [c for c in reader.connections if c.topic in ('/plant/state', '/plant/command')]
-        states, commands = [], []
+        conns = [c for c in reader.connections if c.topic in ('/plant/state', '/plant/command', '/plant/signals')]
+        states, commands, signals = [], [], []
         for conn, _, raw in reader.messages(conns):
             msg = reader.deserialize(raw, conn.msgtype)
-            (states if conn.topic == '/plant/state' else commands).append(msg)
+            {'/plant/state': states, '/plant/command': commands, '/plant/signals': signals}[conn.topic].append(msg)
     assert states[-1].final, "the run ended at its duration"
     assert sorted({s.step for s in states}) == list(range(states[-1].step + 1))
+    # every state by name as well, from step 0: each field is the same number as its array element
+    by_step = {m.step: m for m in signals}
+    assert sorted(by_step) == sorted({s.step for s in states}) and len(by_step) == len(signals)
+    for state in states:
+        named = by_step[state.step]
+        for group in ('state', 'output', 'input', 'disturbance'):
+            for name, value in zip(getattr(state, f'{group}_names'), getattr(state, group)):
+                assert getattr(named, f'{group}_{name.lower()}') == value or math.isnan(value)
     assert {c.step for c in commands} == set(range(states[-1].step))
     assert all(len(c.input) == len(states[0].input_names) and all(map(math.isfinite, c.input)) for c in commands)
     assert f'bag: {bag}' in result.stdout

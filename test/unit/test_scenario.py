@@ -20,6 +20,7 @@ def test_the_default_scenario_loads():
     run = scn.node_parameters(scn.plant, everything, True)
     assert run['required_subscribers'] == 2          # the controller and the recorder
     assert run['required_readers'] == ['controller', 'recorder']
+    assert run['required_signal_readers'] == ['recorder']
     assert run['required_clock_subscribers'] == 2    # the controller's time source and the recorder
     assert scn.node_parameters(scn.controllers[0], everything, True) == {
         'use_sim_time': True, 'required_subscribers': 2, 'required_readers': ['motor_plant', 'recorder'],

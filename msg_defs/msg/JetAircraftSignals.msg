@@ -1,0 +1,14 @@
+# The signals of plant model "jet_aircraft" (plant_sim.examples.JetAircraft) by name,
+# published on plant/signals beside plant/state with the same stamp and step, for viewers that
+# plot a field by its name (Foxglove, PlotJuggler). Written from the model by
+# tools/gen_signal_msgs.py: do not edit.
+
+std_msgs/Header header        # stamp: simulation time of the state (PlantState.header)
+uint64 step                   # PlantState.step
+string run_id                 # PlantState.run_id
+float64 state_x
+float64 state_w
+float64 output_x              # [1]
+float64 output_w              # [rad/s]
+float64 output_theta          # [rad]
+float64 input_torque          # [N m]
