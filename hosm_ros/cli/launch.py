@@ -44,6 +44,8 @@ from hosm_ros.cli.errors import CliError, fail, unknown
 from hosm_ros.cli.run import PackageNotFound, executables
 
 VERB = 'launch'
+#: Wall seconds between the plant's progress lines when the launcher runs on a terminal.
+PROGRESS_PERIOD = 5.0
 
 
 def add_parser(verbs: argparse._SubParsersAction) -> None:
@@ -241,6 +243,9 @@ class Run:
             if node.role == 'controller':
                 params[node.name] = {**mirror, **params[node.name]}
             params[node.name]['run_id'] = self.run_id
+        if sys.stdout.isatty():
+            # a run long enough to wait for says how far it is; nothing of that in logs and pipes
+            params[scn.plant.name].setdefault('progress_period', PROGRESS_PERIOD)
         if record:
             # the bag says how the run was configured: every node's parameters as it was given them
             rec['custom_data'] = [*rec['custom_data'], *(

@@ -74,6 +74,8 @@ class PlantNodeSettings:
     initial_state: tuple[float, ...] = param([], doc='x(0) (empty: the model\'s documented start)', read_only=True)
     resend_period: float = param(5.0, unit='s (wall)', doc='lockstep: publish an unanswered state again after '
                                  'this (or at once when a new subscriber appears)', min=0.0, min_exclusive=True)
+    progress_period: float = param(0.0, unit='s (wall)', doc='log how far the run is this often (sim time, '
+                                   'steps/s, time to go); 0: never (hosm launch sets 5 on a terminal)', min=0.0)
     run_id: str = param('', doc='the run this plant belongs to, stamped on every state; commands of another '
                         'run are refused (empty: a new unique id)', read_only=True)
     start_timeout: float = param(30.0, unit='s (wall)', doc='wait at most this long for the required '
@@ -157,6 +159,7 @@ class PlantNode(HosmNode):
         self._clock_start: float | None = None
         self._awaiting_since = time.monotonic()
         self._gate = StartGate({}, self._awaiting_since)
+        self._progress_at, self._progress_step = 0.0, 0
         self._ending = ''
         self._graph_checked_at = 0.0
         self._graph_reported: set[str] = set()
@@ -249,10 +252,23 @@ class PlantNode(HosmNode):
         self._state_pub.publish(msg)
         if self._signals_pub.get_subscription_count():
             self._publish_signals(msg)
-        self._last_publish = self._awaiting_since = time.monotonic()
+        self._last_publish = self._awaiting_since = now = time.monotonic()
         self._readers_at_publish = self._state_pub.get_subscription_count()
         if msg.final:
             self._finish()
+        elif self.settings.progress_period and now - self._progress_at >= self.settings.progress_period:
+            self._log_progress(now)
+
+    def _log_progress(self, now: float) -> None:
+        """How far the run is: sim time (of the duration), the rate since the last report, time to go."""
+        if self._progress_at:
+            rate = (self.sim.k - self._progress_step) / (now - self._progress_at)
+            duration, t = self.settings.duration, self.sim.t
+            of = f' of {duration:g} s ({100 * t / duration:.0f} %)' if duration else ''
+            to_go = (f', about {(duration - t) / self.dt / rate:.0f} s (wall) to go'
+                     if duration and rate > 0 else '')
+            self.get_logger().info(f'progress: t = {t:.4g} s{of}, step {self.sim.k}, {rate:.0f} steps/s{to_go}')
+        self._progress_at, self._progress_step = now, self.sim.k
 
     def _publish_signals(self, state: PlantState) -> None:
         """``state`` on plant/signals, each signal a field of the model's message."""

@@ -25,11 +25,12 @@ RECORDED = {
     '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',
 }
 DETERMINISTIC = ('/plant/state', '/plant/signals', '/plant/command', '/controller/status', '/clock')
+PROGRESS = 0.01     # s (wall) between the plant's progress lines: several even on a fast machine
 
 
 def launch(bag: Path, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
     result = hosm('launch', 'motor_position', '--duration', str(DURATION), '--bag', str(bag),
-                  '--timeout', '120', env=env, timeout=180)
+                  '--timeout', '120', '--set', f'motor_plant:progress_period={PROGRESS}', env=env, timeout=180)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     assert 'Traceback' not in result.stdout + result.stderr
     return result
@@ -141,6 +142,18 @@ def test_an_independent_mcap_reader_decodes_from_the_embedded_schemas(two_runs):
     assert len(outputs) == STEPS + 1
     assert len(outputs[STEPS]) == 4
     assert named == outputs, 'the signals by name, decoded from the embedded schema alone'
+
+
+def test_the_plant_says_how_far_the_run_is(two_runs):
+    import re
+    _, result = two_runs[0]
+    lines = re.findall(r'progress: t = ([0-9.e+-]+) s of 1 s \(([0-9]+) %\), step ([0-9]+), ([0-9]+) steps/s',
+                       result.stdout + result.stderr)
+    assert lines, (result.stdout + result.stderr)[-3000:]
+    steps = [int(step) for _, _, step, _ in lines]
+    assert steps == sorted(steps) and all(0 < k < STEPS for k in steps)
+    assert all(float(t) == pytest.approx(int(k) * 1e-3) and abs(int(pct) - 100 * float(t)) <= 0.5 + 1e-9
+               for t, pct, k, _ in lines)
 
 
 def test_hosm_bag_info_reports_topics_and_counts(two_runs, ros_env):
