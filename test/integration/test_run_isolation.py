@@ -15,9 +15,10 @@ STEPS = 1500   # 1.5 s of sim time at 1 ms
 
 
 def plant_args(*extra: str) -> list[str]:
-    """A motor plant that waits for its controller and the test's probe before step 0."""
+    """A motor plant that waits for its controller and the test's probe before step 0 (by name
+    too: the other run's controller listening must not stand in for the probe)."""
     return [executable('motor_plant'), '--ros-args', '-p', f'duration:={STEPS * 1e-3:g}',
-            '-p', 'required_subscribers:=2', *extra]
+            '-p', 'required_subscribers:=2', '-p', 'required_readers:=[controller, probe]', *extra]
 
 
 def controller_args(reference: float, *extra: str) -> list[str]:
@@ -82,7 +83,7 @@ def test_a_second_run_by_hand_on_the_same_topics_never_drives_the_first(spawn, p
     runs = by_run(states)
     same_as_alone(trajectory([m for m in runs[run_a] if m.step < STEPS]), alone)
     (run_b,) = set(runs) - {run_a}
-    late_b = [m for m in runs[run_b] if STEPS - 100 <= m.step < STEPS]
+    late_b = [m for m in runs[run_b] if m.step >= STEPS - 100]      # settled at the reference from then on
     assert late_b and max(abs(m.output[0] + 2.0) for m in late_b) < 0.05, 'run B tracked its own reference'
     assert 'of another run' in logs['plant_a'].stderr + logs['plant_b'].stderr, 'a foreign command was refused'
 
