@@ -5,7 +5,7 @@ processes) for a few seconds of sim time with each executor, then motor_switchin
 supervised controllers, the supervisor, the recorder), each recorded run also with a recorder
 that leaves out plant/signals (the plant then does not publish it), and prints plant steps per
 second of wall clock, as ratios to the first row (the Python SingleThreadedExecutor without
-recording).
+recording) and to a naive rclpy ping-pong measured in the same run (bench/pingpong.py).
 Each run gets its own ROS_DOMAIN_ID. Usage: python bench/bench_lockstep.py [sim_s]
 """
 
@@ -18,6 +18,8 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+import pingpong   # bench/ is this script's folder
 
 
 def hosm() -> str:
@@ -52,15 +54,19 @@ def main() -> int:
              ('motor_position', 'single', 'yes', ()), ('motor_position', 'events', 'yes', ()),
              ('motor_position', 'events', 'unnamed', unnamed),
              ('motor_switching', 'events', 'yes', ()), ('motor_switching', 'events', 'unnamed', unnamed)]
+    naive = pingpong.measure(duration, domain + len(cases))
     for i, (scenario, executor, record, options) in enumerate(cases):
         rate = run(executor, record != 'no', duration, domain + i, scenario, *options)
         rows.append((scenario, executor, record, rate))
     base = rows[0][3]
     print(f'lockstep, dt = 1 ms, {duration:g} s of sim time, {os.cpu_count()} cores, load average '
           f'{os.getloadavg()[0]:.2f}; recorder "unnamed": everything but plant/signals')
-    print(f'{"scenario":<17}{"executor":<10}{"recorder":<10}{"steps/s":>10}{"x real time":>13}{"ratio":>8}')
+    print(f'naive rclpy ping-pong (bench/pingpong.py): {naive:.0f} round trips/s')
+    print(f'{"scenario":<17}{"executor":<10}{"recorder":<10}{"steps/s":>10}{"x real time":>13}{"ratio":>8}'
+          f'{"x ping-pong":>13}')
     for scenario, executor, record, rate in rows:
-        print(f'{scenario:<17}{executor:<10}{record:<10}{rate:>10.0f}{rate / 1000:>13.2f}{rate / base:>8.2f}')
+        print(f'{scenario:<17}{executor:<10}{record:<10}{rate:>10.0f}{rate / 1000:>13.2f}{rate / base:>8.2f}'
+              f'{rate / naive:>13.2f}')
     return 0
 
 
