@@ -38,8 +38,12 @@ setup-test: setup $(STAMPS)/test-deps
 demo: setup
 	$(BIN)/hosm launch motor_switching
 
+# The integration tests one at a time (real nodes over DDS, timing on a 2-core machine), then
+# the unit tests (no ROS, CPU-bound) on every core; the exit status fails if either failed.
 test: setup-test
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest test/integration; integration=$$?; \
+	$(BIN)/python -m pytest -n auto test/unit; unit=$$?; \
+	exit $$(( integration || unit ))
 
 bench: setup
 	$(BIN)/python bench/bench_lockstep.py
