@@ -163,6 +163,22 @@ class Probe:
                 pytest.fail(f'timed out after {timeout} s waiting for {what}')
             self.executor.spin_once(timeout_sec=0.05)
 
+    def call(self, client, request, timeout: float, what: str, resend: float = 2.0):
+        """The answer of an idempotent service request. A reply is lost while the server has not
+        yet matched the client's reply reader (its request reader can be matched first), so an
+        unanswered request is sent again every ``resend`` s, as ``hosm param`` does."""
+        deadline = time.monotonic() + timeout
+        while True:
+            future = client.call_async(request)
+            resend_at = min(time.monotonic() + resend, deadline)
+            while not future.done() and time.monotonic() < resend_at:
+                self.executor.spin_once(timeout_sec=0.05)
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
+            if time.monotonic() >= deadline:
+                pytest.fail(f'timed out after {timeout:g} s waiting for {what}')
+
     def run(self, args: list[str], env: dict[str, str], timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
         """Run a command to completion while this node keeps taking its messages."""
         with subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

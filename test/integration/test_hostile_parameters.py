@@ -46,9 +46,7 @@ class Parameters:
             probe.spin_until(lambda c=client: c.service_is_ready(), 30, f'the service {client.srv_name}')
 
     def _call(self, client, request, what: str):
-        future = client.call_async(request)
-        self.probe.spin_until(future.done, ANSWER_TIMEOUT, what)
-        return future.result()
+        return self.probe.call(client, request, ANSWER_TIMEOUT, what)   # each request is idempotent
 
     def set(self, name: str, value):
         """The result of setting ``name`` to ``value`` (typed as the parameter is)."""

@@ -19,6 +19,7 @@ import pytest
 import yaml
 
 from conftest import ROOT, assert_clean_exit, executable, hosm
+from hosm_ros.cli.param import RESEND
 
 pytestmark = pytest.mark.ros
 
@@ -41,9 +42,7 @@ class Ros2Param:
             self._clients[key] = self.probe.node.create_client(getattr(srv, kind), f'{node}/{service}')
         client = self._clients[key]
         self.probe.spin_until(client.service_is_ready, ANSWER, f'{node}/{service}')
-        future = client.call_async(request)
-        self.probe.spin_until(future.done, ANSWER, f'an answer of {node}/{service}')
-        return future.result()
+        return self.probe.call(client, request, ANSWER, f'an answer of {node}/{service}', RESEND)
 
     def names(self, node: str) -> list[str]:
         from rcl_interfaces.srv import ListParameters
