@@ -98,7 +98,7 @@ import numpy as np
 
 from plant_sim.model import FloatArray, Model, ModelError
 from plant_sim.schema import Constraint, param
-from plant_sim.simulation import DelayLine
+from plant_sim.delay import DelayLine
 
 # -- diesel generator set ------------------------------------------------------------------
 

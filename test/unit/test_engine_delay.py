@@ -14,7 +14,7 @@ from plant_sim import MODELS, ModelError, Simulation, SimulationSettings
 from plant_sim.engine import STROKE, TORQUE_MODELS, ICEngine, ICEngineParams, steady_state
 from plant_sim.integrators import rk4
 from plant_sim.schema import Schema
-from plant_sim.simulation import DelayLine
+from plant_sim.delay import DelayLine
 
 SETTINGS = SimulationSettings(dt=1e-3, substeps=10)     # the recommended engine step (engine.py)
 
