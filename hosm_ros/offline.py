@@ -9,12 +9,18 @@ gains in a notebook::
     from hosm_ros.offline import simulate
     run = simulate('tanks_benchmark_equal')
     run.output('h1')[-1]
+    run = simulate('motor_position', overrides={'controller': {'u0': 0.3}})
+
+``overrides`` (``{node name: {parameter: value}}``) are checked and applied as
+``hosm launch --set node:parameter=value`` checks and applies them (:mod:`hosm_ros.cli.overrides`):
+an unknown node or parameter is refused, a value given replaces the files' value.
 
 Only scenarios with one controller can run offline.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,12 +29,16 @@ from typing import Any
 import numpy as np
 
 from hosm_ros import scenario as scenario_mod
+from hosm_ros.cli import overrides as overrides_mod
 from hosm_ros.control import Controller
 from plant_sim import MODELS, Simulation, SimulationSettings
 from plant_sim.closed_loop import Trajectory
 from plant_sim.disturbance import DisturbanceSchedule, disturbance_parameters
 from plant_sim.schema import Schema
 
+
+#: Overrides, as ``hosm launch --set`` takes them: ``{node name: {parameter: value}}``.
+Overrides = Mapping[str, Mapping[str, Any]]
 
 
 def params_dir() -> Path:
@@ -107,10 +117,31 @@ def build(scn: scenario_mod.Scenario) -> tuple[Simulation, Controller, Disturban
     return sim, controller, schedule
 
 
-def simulate(name_or_path: str, duration: float | None = None, params: Path | None = None) -> OfflineRun:
-    """Run a scenario (by name or path) for its duration (or ``duration``) of sim time."""
+def with_overrides(scn: scenario_mod.Scenario, overrides: Overrides | None) -> scenario_mod.Scenario:
+    """``scn`` with ``overrides`` on top of its nodes' parameters, as ``hosm launch --set`` gives
+    them (checked by :func:`hosm_ros.cli.overrides.check`: an unknown node or name is refused
+    with :class:`~hosm_ros.cli.overrides.OverrideError`). A plant's ``duration`` override sets
+    the run's duration, as it does for the plant node."""
+    if not overrides:
+        return scn
+    overrides_mod.check(scn, overrides, recording=False)
+    nodes = tuple(dataclasses.replace(n, parameters={**n.parameters, **overrides.get(n.name, {})})
+                  if overrides.get(n.name) else n for n in scn.nodes)
+    duration = overrides.get(scn.plant.name, {}).get('duration')
+    return dataclasses.replace(scn, nodes=nodes, duration=float(duration) if duration else scn.duration)
+
+
+def load(name_or_path: str, params: Path | None = None, overrides: Overrides | None = None) -> scenario_mod.Scenario:
+    """The scenario (by name or path, in ``params`` or the suite's params/) with ``overrides``."""
     folder = params or params_dir()
-    scn = scenario_mod.load(scenario_mod.find(name_or_path, folder), folder)
+    return with_overrides(scenario_mod.load(scenario_mod.find(name_or_path, folder), folder), overrides)
+
+
+def simulate(name_or_path: str, duration: float | None = None, params: Path | None = None,
+             overrides: Overrides | None = None) -> OfflineRun:
+    """Run a scenario (by name or path) for its duration (or ``duration``) of sim time, with
+    ``overrides`` (``{node: {parameter: value}}``) applied as ``hosm launch --set`` applies them."""
+    scn = load(name_or_path, params, overrides)
     sim, controller, schedule = build(scn)
     model = sim.model
     steps = round((duration or scn.duration) / sim.settings.dt)
