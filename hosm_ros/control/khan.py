@@ -18,6 +18,11 @@ Discretisation: explicit Euler with sample time ``Ts``, the output held between 
 
 The law is not homogeneous (near the origin ``u2' = -k u`` acts as a linear filter), so its
 real-sliding accuracy is first order in ``Ts``; see the accuracy tests.
+
+One run or a batch (``plant_sim.arrays``): ``y`` is a float or an array ``(B,)`` of one sample
+per run, the gains' numeric fields floats or ``(B,)`` arrays; ``u2`` starts as the float 0 and
+becomes ``(B,)`` at the first batch step. The branch on ``|u| > u0`` is taken per run, so a NaN
+in one run's ``y`` stays in that run.
 """
 
 from __future__ import annotations
@@ -25,9 +30,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
-from hosm_ros.control.law import GAIN_BOUND, SampledLaw
+from hosm_ros.control.law import GAIN_BOUND, SampledLaw, sign, where
+from plant_sim.arrays import as_value
 from plant_sim.schema import Constraint, Schema, param
 
 
@@ -73,12 +77,12 @@ class KhanLaw(SampledLaw):
 
     def takeover(self, u_now: float, y: float, dy: float = math.nan) -> None:
         """Set ``u2`` so that the next output for measurement ``y`` equals ``u_now``."""
-        self.u2 = float(u_now) + self.gains.lam * float(np.sign(y))
+        self.u2 = as_value(u_now) + self.gains.lam * sign(as_value(y))
 
     def step(self, y: float, dy: float = math.nan) -> float:
         g = self.gains
-        sign_y = float(np.sign(y))
+        sign_y = sign(y)
         u = -g.lam * sign_y + self.u2
-        rate = -g.k * u if abs(u) > g.u0 else -g.W * sign_y
-        self.u2 += self.dt * rate
+        rate = where(abs(u) > g.u0, -g.k * u, -g.W * sign_y)
+        self.u2 = self.u2 + self.dt * rate
         return u

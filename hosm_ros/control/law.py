@@ -4,6 +4,15 @@ A law works on one channel with scalar gains. :class:`Law` is the interface the 
 relies on; :class:`SampledLaw` is the base the laws of this package derive from: it checks
 the sample time, starts the internal state from :meth:`~SampledLaw.reset` and installs the
 gains, so a law only says what its state is, how it steps and how it takes over.
+
+Every law serves one run and a batch of runs in the same ``step`` (``plant_sim.arrays``): ``y``
+and ``dy`` are floats or arrays ``(B,)``, a gain is a float or ``(B,)`` (from
+``plant_sim.batch.stack_params``), and the internal state starts as floats in ``reset`` and
+becomes ``(B,)`` by broadcasting at the first batch step. The per-run choices in ``step`` go
+through :func:`sign`, :func:`sign0`, :func:`where` and :func:`clip` below: the helpers of
+``plant_sim.arrays`` with a float test first, so that the single-run step of a law that costs a
+few tenths of a microsecond pays one function call per choice (the ``arrays`` helpers cost two:
+theirs and ``is_batch``).
 """
 
 from __future__ import annotations
@@ -11,6 +20,10 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar, Protocol
 
+import numpy as np
+
+from plant_sim import arrays
+from plant_sim.arrays import Value
 from plant_sim.schema import Schema
 
 #: Largest magnitude of a gain, in the law's own units (V, 1/s, ...): far beyond what any plant
@@ -18,6 +31,40 @@ from plant_sim.schema import Schema
 #: law builds its schema with ``Schema.from_dataclass(Gains, bound=GAIN_BOUND)``, so that every
 #: gain without a bound of its own has this one, stated in its descriptor.
 GAIN_BOUND = 1e6
+
+
+def sign(x: Value) -> Value:
+    """:func:`plant_sim.arrays.sign` (-1, 0, +1; NaN for NaN), a float for a float."""
+    if x.__class__ is float:
+        return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else x * 0.0)
+    return arrays.sign(x)
+
+
+def sign0(x: Value) -> Value:
+    """-1, 0 or +1 with 0 for NaN (``1.0 if x > 0 else -1.0 if x < 0 else 0.0``), the
+    switching function the laws of ``first_order`` and ``second_order`` have always used."""
+    if x.__class__ is float:
+        return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+    if arrays.is_batch(x):
+        return (x > 0.0) * 1.0 - (x < 0.0)
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+def where(condition: Value, a: Value, b: Value) -> Value:
+    """:func:`plant_sim.arrays.where`: ``a if condition else b`` per run."""
+    if condition.__class__ is bool:
+        return a if condition else b
+    return arrays.where(condition, a, b)
+
+
+def clip(x: Value, lower: float, upper: float) -> Value:
+    """``lower if x < lower else upper if x > upper else x`` per run (NaN stays NaN), for
+    shared bounds ``lower <= upper``."""
+    if x.__class__ is float:
+        return lower if x < lower else (upper if x > upper else x)
+    if arrays.is_batch(x):
+        return np.where(x < lower, lower, np.where(x > upper, upper, x))
+    return lower if x < lower else (upper if x > upper else float(x))
 
 
 class Law(Protocol):
