@@ -26,6 +26,18 @@ Bounded by construction, so that no formula can hang the controller that evaluat
   that value) when it is parsed: one that takes longer than :data:`EVALUATION_BUDGET` at
   every sample is refused, and so is one with a part without variables that has no finite
   value (``9**9**9 + omega`` would be NaN for every omega).
+
+The same expression evaluates a batch of runs (``hosm sweep``, :mod:`plant_sim.arrays`): when
+a variable's value is an array of shape ``(B,)`` (one entry per run), ``expr(values)`` (or
+:meth:`Expression.batch`) gives the ``(B,)`` array whose entry ``j`` is exactly what the float
+evaluation gives for run ``j``: the same IEEE operations (numpy's ufuncs where they round as
+:mod:`math` does, :mod:`math` itself element by element for ``tanh`` and ``hypot``, whose numpy
+forms differ in the last digit), the same Python semantics for ``min``/``max`` with NaN,
+``sign``, truthiness and short-circuits, and NaN for a run where the float evaluation raises (a
+domain error, a division by zero, an overflow that :mod:`math` reports), but only where the
+float evaluation would have evaluated that part (the branch not taken of ``a if c else b``,
+``and``, ``or`` raises nothing). The float path, its bounds and its evaluation budget are those
+above; a batch costs about the same numpy operation per term whatever ``B`` is.
 """
 
 from __future__ import annotations
@@ -36,6 +48,9 @@ import difflib
 import operator
 import time
 from collections.abc import Callable, Iterable, Sequence
+from typing import Any
+
+import numpy as np
 
 MAX_LENGTH = 1000
 MAX_DEPTH = 40
@@ -104,6 +119,141 @@ Env = Sequence[float]
 Node = Callable[[Env], float]
 
 
+#: A batch term's value: its values for every run and the runs where the float evaluation
+#: would have raised (``None``: none), both broadcasting to ``(B,)``.
+Batch = tuple[Any, Any]
+BatchNode = Callable[[Sequence[Any]], Batch]
+
+
+def _either(*errors: Any) -> Any:
+    """The runs where any of ``errors`` (bool arrays or None) raises."""
+    found = [e for e in errors if e is not None]
+    if not found:
+        return None
+    out = np.asarray(found[0], dtype=bool)
+    for e in found[1:]:
+        out = out | e
+    return out
+
+
+def _only(mask: Any, error: Any) -> Any:
+    """``error`` in the runs of ``mask`` only (a part the float evaluation reaches only there)."""
+    return None if error is None else np.logical_and(mask, error)
+
+
+def _math_errors(result: Any, *args: Any) -> Any:
+    """Where :mod:`math` raises for ``fn(*args) == result`` (its C wrappers' rule): a NaN from
+    non-NaN arguments (a domain error) or an infinity from finite ones (a pole, an overflow)."""
+    nan_in = np.zeros(np.shape(result), dtype=bool)
+    finite_in = np.ones(np.shape(result), dtype=bool)
+    for a in args:
+        nan_in = nan_in | np.isnan(a)
+        finite_in = finite_in & np.isfinite(a)
+    return (np.isnan(result) & ~nan_in) | (np.isinf(result) & finite_in)
+
+
+def _ufunc(ufunc: Callable[..., Any]) -> Callable[..., Batch]:
+    """A :mod:`math` function as the numpy ufunc that rounds as it does, with its errors."""
+    def apply(*args: Any) -> Batch:
+        result = ufunc(*args)
+        return result, _math_errors(result, *args)
+    return apply
+
+
+def _elementwise(fn: Callable[..., float]) -> Callable[..., Batch]:
+    """A :mod:`math` function applied run by run (where numpy's form rounds differently)."""
+    def one(*args: float) -> tuple[float, bool]:
+        try:
+            return fn(*args), False
+        except (ArithmeticError, ValueError):
+            return math.nan, True
+
+    def apply(*args: Any) -> Batch:
+        arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in args))
+        pairs = [one(*map(float, entries)) for entries in zip(*(a.ravel() for a in arrays))]
+        shape = arrays[0].shape
+        return (np.array([v for v, _ in pairs], dtype=float).reshape(shape),
+                np.array([e for _, e in pairs], dtype=bool).reshape(shape))
+    return apply
+
+
+def _batch_min(*args: Any) -> Batch:
+    """Python's ``min``: the first argument, replaced by each later one that is smaller
+    (so ``min(nan, 1)`` is NaN and ``min(1, nan)`` is 1)."""
+    out = args[0]
+    for x in args[1:]:
+        out = np.where(x < out, x, out)
+    return out, None
+
+
+def _batch_max(*args: Any) -> Batch:
+    """Python's ``max``: the first argument, replaced by each later one that is larger."""
+    out = args[0]
+    for x in args[1:]:
+        out = np.where(x > out, x, out)
+    return out, None
+
+
+def _batch_sign(x: Any) -> Batch:
+    return (np.asarray(x > 0, dtype=float) - np.asarray(x < 0, dtype=float)), None
+
+
+def _batch_sat(x: Any, limit: Any = 1.0) -> Batch:
+    return _batch_max(-limit, _batch_min(limit, x)[0])
+
+
+def _batch_clip(x: Any, lo: Any, hi: Any) -> Batch:
+    return _batch_max(lo, _batch_min(hi, x)[0])
+
+
+def _batch_spow(x: Any, p: Any) -> Batch:
+    """:func:`_spow` per run: 0 where ``x`` is 0, else ``copysign(pow(|x|, p), x)``."""
+    power, error = _ufunc(np.power)(np.abs(x), p)
+    nonzero = x != 0
+    return np.where(nonzero, np.copysign(power, x), 0.0), nonzero & error
+
+
+def _batch_rounding(ufunc: Callable[[Any], Any]) -> Callable[[Any], Batch]:
+    """``float(math.floor(x))``: :func:`math.floor` raises for NaN and the infinities."""
+    def apply(x: Any) -> Batch:
+        return ufunc(x), ~np.isfinite(x)
+    return apply
+
+
+#: The batch form of each of :data:`FUNCTIONS`: ``fn(*values) -> (values, errors)``.
+BATCH_FUNCTIONS: dict[str, Callable[..., Batch]] = {
+    'sin': _ufunc(np.sin), 'cos': _ufunc(np.cos), 'tan': _ufunc(np.tan),
+    'asin': _ufunc(np.arcsin), 'acos': _ufunc(np.arccos), 'atan': _ufunc(np.arctan),
+    'atan2': _ufunc(np.arctan2), 'sinh': _ufunc(np.sinh), 'cosh': _ufunc(np.cosh),
+    'tanh': _elementwise(math.tanh), 'exp': _ufunc(np.exp), 'log': _ufunc(np.log),
+    'log10': _ufunc(np.log10), 'sqrt': _ufunc(np.sqrt), 'abs': lambda x: (np.abs(x), None),
+    'sign': _batch_sign, 'sat': _batch_sat, 'clip': _batch_clip, 'spow': _batch_spow,
+    'min': _batch_min, 'max': _batch_max, 'hypot': _elementwise(math.hypot),
+    'floor': _batch_rounding(np.floor), 'ceil': _batch_rounding(np.ceil),
+}
+
+
+def _batch_divide(ufunc: Callable[[Any, Any], Any]) -> Callable[[Any, Any], Batch]:
+    """``/``, ``//``, ``%`` of floats: Python raises ZeroDivisionError for a zero divisor."""
+    def apply(a: Any, b: Any) -> Batch:
+        return ufunc(a, b), np.asarray(b == 0)
+    return apply
+
+
+def _batch_arithmetic(ufunc: Callable[[Any, Any], Any]) -> Callable[[Any, Any], Batch]:
+    """``+ - *`` of floats: IEEE, never raising (an overflow is inf)."""
+    def apply(a: Any, b: Any) -> Batch:
+        return ufunc(a, b), None
+    return apply
+
+
+_BATCH_BINARY = {ast.Add: _batch_arithmetic(np.add), ast.Sub: _batch_arithmetic(np.subtract),
+                 ast.Mult: _batch_arithmetic(np.multiply), ast.Div: _batch_divide(np.true_divide),
+                 ast.FloorDiv: _batch_divide(np.floor_divide), ast.Mod: _batch_divide(np.remainder),
+                 ast.Pow: _ufunc(np.power)}
+_BATCH_UNARY = {ast.UAdd: lambda x: x, ast.USub: np.negative, ast.Not: lambda x: np.asarray(x == 0, dtype=float)}
+
+
 class ExpressionError(ValueError):
     """An expression that is not accepted, with the reason."""
 
@@ -128,16 +278,39 @@ class Expression:
         self.used: set[str] = set()
         tree = self._parse(text)
         self._limit(tree.body)
+        self._tree = tree
+        self._batch_root: BatchNode | None = None   # compiled at the first batch evaluation
         self._root = self._compile(tree.body, 0)
         self.constant = not self.used
         self._check_constants(tree.body)
         self._try_samples()
 
-    def __call__(self, values: Env) -> float:
+    def __call__(self, values: Env) -> Any:
+        """The value at ``values`` (floats), NaN where evaluation fails; with any value an
+        array of shape ``(B,)``, the ``(B,)`` array of :meth:`batch`."""
         try:
-            return float(self._root([float(v) for v in values]))
+            floats = [float(v) for v in values]
+        except TypeError:
+            return self.batch(values)
+        try:
+            return float(self._root(floats))
         except (ArithmeticError, ValueError, TypeError):
             return math.nan
+
+    def batch(self, values: Sequence[Any]) -> np.ndarray:
+        """The values for a batch of runs: each of ``values`` a float (every run) or an array
+        of shape ``(B,)``; entry ``j`` of the result is what the float evaluation gives at
+        run ``j``'s values (NaN where it fails)."""
+        if self._batch_root is None:
+            self._batch_root = self._compile_batch(self._tree.body)
+        size = max((np.shape(v)[-1] for v in values if np.ndim(v) > 0), default=1)
+        env = [np.asarray(v, dtype=float) for v in values]
+        with np.errstate(all='ignore'):
+            value, error = self._batch_root(env)
+            value = np.array(np.broadcast_to(value, (size,)), dtype=float)
+            if error is not None:
+                value[np.broadcast_to(np.asarray(error, dtype=bool), (size,))] = math.nan
+        return value
 
     def _parse(self, text: str) -> ast.Expression:
         try:
@@ -269,6 +442,81 @@ class Expression:
                 return lambda env: fn(a(env))
             return lambda env: fn(*(a(env) for a in args))
         raise self._fail(node, f'{type(node).__name__} is not allowed in an expression')
+
+    def _compile_batch(self, node: ast.AST) -> BatchNode:  # noqa: C901 - one case per node type
+        """The batch form of a tree :meth:`_compile` accepted: ``env -> (values, errors)``."""
+        if isinstance(node, ast.Constant):
+            value = float(node.value)
+            return lambda env: (value, None)
+        if isinstance(node, ast.Name):
+            if node.id in self._index:
+                i = self._index[node.id]
+                return lambda env: (env[i], None)
+            value = CONSTANTS[node.id]
+            return lambda env: (value, None)
+        if isinstance(node, ast.BinOp):
+            op, a, b = _BATCH_BINARY[type(node.op)], self._compile_batch(node.left), self._compile_batch(node.right)
+
+            def binary(env: Sequence[Any]) -> Batch:
+                (x, ex), (y, ey) = a(env), b(env)
+                value, error = op(x, y)
+                return value, _either(ex, ey, error)
+            return binary
+        if isinstance(node, ast.UnaryOp):
+            uop, operand = _BATCH_UNARY[type(node.op)], self._compile_batch(node.operand)
+
+            def unary(env: Sequence[Any]) -> Batch:
+                x, error = operand(env)
+                return uop(x), error
+            return unary
+        if isinstance(node, ast.Compare):
+            ops = [_COMPARE[type(o)] for o in node.ops]
+            terms = [self._compile_batch(n) for n in [node.left, *node.comparators]]
+
+            def compare(env: Sequence[Any]) -> Batch:
+                pairs = [t(env) for t in terms]   # every term is evaluated, as in the float form
+                values = [v for v, _ in pairs]
+                result = np.ones(np.broadcast(*values).shape, dtype=bool)
+                for op, x, y in zip(ops, values, values[1:]):
+                    result = result & op(x, y)
+                return result.astype(float), _either(*(e for _, e in pairs))
+            return compare
+        if isinstance(node, ast.BoolOp):
+            terms = [self._compile_batch(n) for n in node.values]
+            conjunction = isinstance(node.op, ast.And)
+
+            def boolean(env: Sequence[Any]) -> Batch:
+                """``all``/``any`` with short-circuits: a term's errors count only in the runs
+                that reach it (every earlier term true for ``and``, false for ``or``)."""
+                reached, result, errors = True, conjunction, None
+                for t in terms:
+                    x, error = t(env)
+                    errors = _either(errors, error if reached is True else _only(reached, error))
+                    truth = np.asarray(x != 0)
+                    if conjunction:
+                        result = result & truth
+                        reached = reached & truth
+                    else:
+                        result = result | truth
+                        reached = reached & ~truth
+                return np.asarray(result, dtype=float), errors
+            return boolean
+        if isinstance(node, ast.IfExp):
+            cond, yes, no = (self._compile_batch(n) for n in (node.test, node.body, node.orelse))
+
+            def choose(env: Sequence[Any]) -> Batch:
+                (c, ec), (a, ea), (b, eb) = cond(env), yes(env), no(env)
+                truth = np.asarray(c != 0)
+                return np.where(truth, a, b), _either(ec, _only(truth, ea), _only(np.logical_not(truth), eb))
+            return choose
+        fn = BATCH_FUNCTIONS[node.func.id]
+        args = [self._compile_batch(n) for n in node.args]
+
+        def call(env: Sequence[Any]) -> Batch:
+            pairs = [a(env) for a in args]
+            value, error = fn(*(v for v, _ in pairs))
+            return value, _either(*(e for _, e in pairs), error)
+        return call
 
 
 def _short(value: object, width: int = 40) -> str:
