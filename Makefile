@@ -46,6 +46,8 @@ test: setup-test
 	exit $$(( integration || unit ))
 
 bench: setup
+	$(PIP) -r bench/requirements.txt -c constraints.txt
+	$(BIN)/python bench/bench_sweep.py
 	$(BIN)/python bench/bench_lockstep.py
 	$(BIN)/python bench/bench_laws.py
 	$(BIN)/python bench/bench_plants.py
