@@ -68,15 +68,26 @@ class Model(abc.ABC):
         """The documented starting state ``x(0)``."""
 
     def limit_input(self, u: Sequence[float] | FloatArray) -> FloatArray:
-        """Clip ``u`` to the input limits; refuse a wrong size or a non-finite value."""
+        """Clip ``u`` to the input limits; refuse a wrong size or a non-finite value.
+
+        ``u`` is ``(m,)`` for one run or ``(m, B)`` for a batch; the limits broadcast against
+        it (a ``(m,)`` bound shared by every run, a ``(m, B)`` one varied over the runs).
+        """
         u = np.asarray(u, dtype=float)
-        if u.shape != (len(self.input_names),):
-            msg = f'{self.name}: expected {len(self.input_names)} inputs {self.input_names}, got shape {u.shape}'
+        m = len(self.input_names)
+        if u.shape != (m,) and (u.ndim != 2 or u.shape[0] != m):
+            msg = f'{self.name}: expected {m} inputs {self.input_names}, got shape {u.shape}'
             raise ModelError(msg)
         if not np.all(np.isfinite(u)):
-            msg = f'{self.name}: non-finite input {u.tolist()}'
+            if u.ndim == 1:
+                msg = f'{self.name}: non-finite input {u.tolist()}'
+            else:
+                bad = np.flatnonzero(~np.all(np.isfinite(u), axis=0))
+                msg = f'{self.name}: non-finite input in run(s) {bad[:10].tolist()}{" ..." if bad.size > 10 else ""}'
             raise ModelError(msg)
         lower, upper = self.input_limits()
+        if u.ndim == 2:
+            lower, upper = _per_run(lower), _per_run(upper)
         return np.clip(u, lower, upper)
 
     def zero_disturbance(self) -> FloatArray:
@@ -93,5 +104,26 @@ class Model(abc.ABC):
         return []
 
     def stop_reason(self, x: FloatArray) -> str | None:
-        """Why the run must end at state ``x`` (a vehicle that has stopped), or None."""
+        """Why the run must end at state ``x`` (a vehicle that has stopped), or None (one run)."""
         return None
+
+    def stopped(self, x: FloatArray) -> bool | NDArray[np.bool_]:
+        """Whether the run must end at state ``x``: a bool for one run, a ``(B,)`` array for a batch.
+
+        The default: never for a model without a :meth:`stop_reason`; for one run of a model
+        with one, whether it gives a reason; a batch of such a model asks it run by run, which
+        needs the model's parameters shared by every run (a model whose stop depends on a
+        parameter varied over the runs says so itself, elementwise, as the ABS does).
+        """
+        x = np.asarray(x)
+        if x.ndim == 1:
+            return self.stop_reason(x) is not None
+        if type(self).stop_reason is Model.stop_reason:
+            return np.zeros(x.shape[1], dtype=bool)
+        return np.array([self.stop_reason(x[:, i]) is not None for i in range(x.shape[1])], dtype=bool)
+
+
+def _per_run(bound: FloatArray) -> FloatArray:
+    """A ``(m,)`` bound as a ``(m, 1)`` column that broadcasts against ``(m, B)`` inputs."""
+    bound = np.asarray(bound, dtype=float)
+    return bound[:, None] if bound.ndim == 1 else bound

@@ -31,6 +31,7 @@ from typing import Protocol
 
 import numpy as np
 
+from plant_sim import delay
 from plant_sim.delay import DelayLine
 from plant_sim.integrators import INTEGRATORS
 from plant_sim.model import FloatArray, Model, ModelError
@@ -72,26 +73,78 @@ class Simulation:
     so two runs with the same settings give the same measurements. A model with a positive
     ``history_span`` (:class:`HistoryModel`) gets a :class:`DelayLine`, ``past``, started at
     ``x(0)`` and extended after every step; every other model is stepped as before.
+
+    A batch (``runs = B``, :mod:`plant_sim.arrays` for the shapes): ``x`` is ``(n, B)`` (an
+    ``x0`` of shape ``(n,)`` starts every run there), ``step`` takes ``u`` ``(m, B)`` and ``d``
+    ``(nd, B)`` (``(m,)``, ``(nd,)`` are given to every run), ``measure()`` gives ``(ny, B)``.
+    ``settings.seed`` may be a ``(B,)`` array of seeds: run ``i``'s noise is exactly the noise
+    of a single run with seed ``seed[i]`` (:class:`_NoiseStreams`; one seed for every run gives
+    every run that seed's noise). ``dt``, ``substeps`` and ``integrator`` are shared by the runs;
+    the model may hold per-run parameters. A model with a past needs a batch delay line from
+    :mod:`plant_sim.delay` (``batch_line``); without it such a model is refused.
     """
 
     def __init__(self, model: Model, settings: SimulationSettings | None = None,
-                 x0: Sequence[float] | None = None):
+                 x0: Sequence[float] | FloatArray | None = None, runs: int | None = None):
         self.model = model
         self.settings = settings or SimulationSettings()
-        self._rng = np.random.default_rng(self.settings.seed)
+        self.runs = runs
         self.k = 0
+        n = len(model.state_names)
         self.x = np.array(model.initial_state() if x0 is None else x0, dtype=float)
-        if self.x.shape != (len(model.state_names),):
-            msg = f'{model.name}: x0 needs {len(model.state_names)} entries {model.state_names}'
-            raise ModelError(msg)
-        self.u = np.zeros(len(model.input_names))
-        self.d = model.zero_disturbance()
         span = getattr(model, 'history_span', 0.0)
         self.past = None
-        if span:
-            rate, value = model.history_sample(self.x)
-            self.past = DelayLine(span, model.history_origin, value, self.t, rate)
+        if runs is None:
+            self._rng = np.random.default_rng(self.settings.seed)
+            if self.x.shape != (n,):
+                msg = f'{model.name}: x0 needs {len(model.state_names)} entries {model.state_names}'
+                raise ModelError(msg)
+            self.u = np.zeros(len(model.input_names))
+            self.d = model.zero_disturbance()
+            if span:
+                rate, value = model.history_sample(self.x)
+                self.past = DelayLine(span, model.history_origin, value, self.t, rate)
+        else:
+            self._start_batch(runs, span)
         self._y = self._measure()
+
+    def _start_batch(self, runs: int, span: float) -> None:
+        model, s = self.model, self.settings
+        if not (isinstance(runs, (int, np.integer)) and runs >= 1):
+            msg = f'{model.name}: runs must be a positive number of runs, got {runs!r}'
+            raise ModelError(msg)
+        for name in ('dt', 'substeps', 'integrator'):
+            if isinstance(getattr(s, name), np.ndarray):
+                msg = f'{model.name}: {name} is shared by every run of a batch; it cannot vary over the runs'
+                raise ModelError(msg)
+        self.x = self._per_run(self.x, len(model.state_names), 'x0', model.state_names)
+        self.u = np.zeros((len(model.input_names), runs))
+        self.d = self._per_run(model.zero_disturbance(), len(model.disturbance_names), 'd', model.disturbance_names)
+        self._noise = _NoiseStreams(s.seed, runs)
+        if span:
+            batch_line = getattr(delay, 'batch_line', None)
+            if batch_line is None:
+                msg = (f'{model.name}: a model that reads its past (history_span {span:g}) cannot run as a '
+                       f'batch yet: plant_sim.delay has no batch delay line')
+                raise ModelError(msg)
+            rate, value = model.history_sample(self.x)
+            self.past = batch_line(span, self._per_run(np.asarray(model.history_origin, dtype=float)),
+                                   self._per_run(value), self.t, self._per_run(rate))
+
+    def _per_run(self, value: Sequence[float] | FloatArray, size: int | None = None, what: str = '',
+                 names: tuple[str, ...] = ()) -> FloatArray:
+        """``value`` with one entry (or column) per run: a shared ``(size,)`` vector is repeated;
+        without ``size``, a per-run number (a float repeated, or ``(B,)``)."""
+        value = np.asarray(value, dtype=float)
+        runs = self.runs
+        if size is None:
+            return np.array(np.broadcast_to(value, (runs,)))
+        if value.shape == (size,):
+            return np.repeat(value[:, None], runs, axis=1)
+        if value.shape != (size, runs):
+            msg = f'{self.model.name}: {what} needs {size} entries {names} or ({size}, {runs}), got shape {value.shape}'
+            raise ModelError(msg)
+        return value.copy()
 
     @property
     def t(self) -> float:
@@ -103,9 +156,22 @@ class Simulation:
 
     def step(self, u: Sequence[float] | FloatArray, d: Sequence[float] | FloatArray | None = None) -> None:
         """Hold ``u`` (clipped to the limits) and disturbances ``d`` over one period."""
-        self.u = self.model.limit_input(u)
-        if d is not None:
-            self.d = np.asarray(d, dtype=float)
+        if self.runs is None:
+            self.u = self.model.limit_input(u)
+            if d is not None:
+                self.d = np.asarray(d, dtype=float)
+            self._advance()
+            return
+        model = self.model
+        with np.errstate(all='ignore'):   # a failing run may spread NaN in its own column only
+            u = np.asarray(u, dtype=float)
+            self.u = model.limit_input(self._per_run(u, len(model.input_names), 'u', model.input_names)
+                                       if u.ndim == 1 else u)
+            if d is not None:
+                self.d = self._per_run(d, len(model.disturbance_names), 'd', model.disturbance_names)
+            self._advance()
+
+    def _advance(self) -> None:
         u_held, d_held, model, past = self.u, self.d, self.model, self.past
         s = self.settings
         if past is None:
@@ -127,9 +193,61 @@ class Simulation:
     def _measure(self) -> FloatArray:
         y = self.model.h(self.x)
         std = self.settings.noise_std
+        if self.runs is not None:
+            return self._measure_batch(y, std)
         if std:
             if len(std) != y.size:
                 msg = f'{self.model.name}: noise_std needs {y.size} entries {self.model.output_names}'
                 raise ModelError(msg)
             y = y + self._rng.normal(0.0, 1.0, y.size) * np.asarray(std)
         return y
+
+    def _measure_batch(self, y: FloatArray, std: Sequence[float] | FloatArray) -> FloatArray:
+        std = np.asarray(std, dtype=float)
+        if not std.size:
+            return y
+        ny = y.shape[0]
+        if std.shape[0] != ny or std.ndim > 2:
+            msg = f'{self.model.name}: noise_std needs {ny} entries {self.model.output_names}'
+            raise ModelError(msg)
+        return y + self._noise.draw(ny) * (std[:, None] if std.ndim == 1 else std)
+
+
+class _NoiseStreams:
+    """The measurement noise of a batch: run ``i`` sees the stream of ``default_rng(seed[i])``.
+
+    A single run draws ``normal(0, 1, ny)`` once per step; numpy's generators give the same
+    numbers for ``normal(0, 1, (K, ny))`` as for K such draws, so each distinct seed draws a
+    block of :attr:`BLOCK` steps at a time and every run with that seed reads its rows: the
+    same numbers as the single run, at one generator call per seed and block.
+    """
+
+    #: Most steps of noise drawn at once per seed (a choice: amortises the per-call cost) ...
+    BLOCK = 1024
+    #: ... and most numbers held at once (a choice: 16 MB), so that many seeds draw shorter blocks.
+    HELD = 2 ** 21
+
+    def __init__(self, seed: int | Sequence[int] | np.ndarray, runs: int):
+        seeds = np.asarray(seed)
+        if seeds.ndim == 0:
+            seeds = np.full(runs, seeds)
+        if seeds.shape != (runs,):
+            msg = f'seed needs one entry per run ({runs}), got shape {seeds.shape}'
+            raise ModelError(msg)
+        if not np.all(np.isfinite(seeds.astype(float))) or np.any(seeds != np.round(seeds)) or np.any(seeds < 0):
+            msg = f'seeds must be whole numbers >= 0, got {seeds[:5].tolist()}'
+            raise ModelError(msg)
+        unique, self._which = np.unique(seeds.astype(np.int64), return_inverse=True)
+        self._generators = [np.random.default_rng(int(s)) for s in unique]
+        self._block: np.ndarray | None = None
+        self._row = 0
+
+    def draw(self, ny: int) -> np.ndarray:
+        """The next step's standard normal noise, ``(ny, B)``."""
+        if self._block is None or self._row == self._block.shape[1]:
+            steps = max(1, min(self.BLOCK, self.HELD // (len(self._generators) * ny)))
+            self._block = np.stack([g.normal(0.0, 1.0, (steps, ny)) for g in self._generators])
+            self._row = 0
+        row = self._block[:, self._row, :]   # (seeds, ny)
+        self._row += 1
+        return row[self._which].T

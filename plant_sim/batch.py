@@ -1,0 +1,119 @@
+"""Parameters of a batch of runs: many parameter records stacked into one, and one run's taken back.
+
+A batch of ``B`` runs (``hosm sweep``) steps one model, one law and one controller whose
+numeric parameters are ``(B,)`` arrays where they vary over the runs and plain numbers where
+every run shares them (:mod:`plant_sim.arrays` states the shapes). :func:`stack_params` makes
+such a record from one record per run; :func:`pick_params` gives run ``i``'s record back (for a
+message about that run, or to rebuild its single-run model). The same functions serve model
+parameters, simulation settings and law gains.
+
+The module also holds the few per-run math functions the plant models need beside those of
+:mod:`plant_sim.arrays` (:func:`sqrt`, :func:`sin`): ``math`` on floats (the single-run path
+stays on Python floats, bit-identical to before) and numpy's ufuncs on arrays.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from numbers import Real
+from typing import Any, TypeVar
+
+import numpy as np
+
+from plant_sim.arrays import Value, is_batch
+from plant_sim.model import ModelError
+
+P = TypeVar('P')
+
+
+def _numeric(value: Any) -> bool:
+    return isinstance(value, Real) and not isinstance(value, bool)
+
+
+def _numeric_tuple(value: Any) -> bool:
+    return isinstance(value, tuple) and all(_numeric(v) for v in value)
+
+
+def stack_params(items: Sequence[P]) -> P:
+    """One record of the dataclass type of ``items`` that holds all of them, one run each.
+
+    A field equal in every item keeps its value; a numeric field that differs becomes a float
+    array ``(B,)``, a tuple of numbers that differs (of one length in every item) an array
+    ``(len, B)``; any other field that differs (a choice, a bool, a string, an expression, tuples
+    of different lengths) is refused with :class:`ModelError` naming it, since a batch steps one
+    definition for every run.
+    """
+    items = list(items)
+    if not items:
+        msg = 'stack_params needs at least one parameter record'
+        raise ModelError(msg)
+    kind = type(items[0])
+    if not dataclasses.is_dataclass(kind) or any(type(item) is not kind for item in items):
+        msg = f'stack_params needs records of one dataclass type, got {sorted({type(i).__name__ for i in items})}'
+        raise ModelError(msg)
+    changes: dict[str, Any] = {}
+    for field in dataclasses.fields(kind):
+        values = [getattr(item, field.name) for item in items]
+        first = values[0]
+        if all(_same(v, first) for v in values[1:]):
+            continue
+        if all(_numeric(v) for v in values):
+            changes[field.name] = np.array(values, dtype=float)
+        elif all(_numeric_tuple(v) for v in values) and len({len(v) for v in values}) == 1:
+            changes[field.name] = np.array(values, dtype=float).T
+        else:
+            shown = ', '.join(sorted({repr(v) for v in values})[:4])
+            msg = (f'{kind.__name__}.{field.name} differs between the runs ({shown}): only numeric parameters '
+                   f'can vary over a batch; run the other values as separate batches')
+            raise ModelError(msg)
+    return dataclasses.replace(items[0], **changes) if changes else items[0]
+
+
+def _same(a: Any, b: Any) -> bool:
+    if type(a) is not type(b) and not (_numeric(a) and _numeric(b)):
+        return False
+    try:
+        return bool(a == b)
+    except (TypeError, ValueError):   # arrays, objects without a truth value for ==
+        return a is b
+
+
+def pick_params(stacked: P, i: int) -> P:
+    """Run ``i``'s record from a record of :func:`stack_params` (arrays give their entry ``i``)."""
+    changes: dict[str, Any] = {}
+    for field in dataclasses.fields(stacked):   # type: ignore[arg-type]
+        value = getattr(stacked, field.name)
+        if isinstance(value, np.ndarray) and value.ndim == 1:
+            changes[field.name] = float(value[i])
+        elif isinstance(value, np.ndarray) and value.ndim == 2:
+            changes[field.name] = tuple(float(v) for v in value[:, i])
+    return dataclasses.replace(stacked, **changes) if changes else stacked
+
+
+def batch_size(params: Any) -> int | None:
+    """The number of runs a record of :func:`stack_params` is for (None: every field shared)."""
+    sizes = {np.shape(v)[-1] for f in dataclasses.fields(params)
+             if isinstance(v := getattr(params, f.name), np.ndarray) and v.ndim > 0}
+    if len(sizes) > 1:
+        msg = f'{type(params).__name__}: fields for different numbers of runs {sorted(sizes)}'
+        raise ModelError(msg)
+    return sizes.pop() if sizes else None
+
+
+def sqrt(x: Value) -> Value:
+    """The square root per run (``math.sqrt`` on a float, NaN for a negative entry of a batch)."""
+    return np.sqrt(x) if is_batch(x) else math.sqrt(x)
+
+
+def sin(x: Value) -> Value:
+    """The sine per run."""
+    return np.sin(x) if is_batch(x) else math.sin(x)
+
+
+def column(vector: np.ndarray, like: np.ndarray) -> np.ndarray:
+    """A vector of ``n`` shared entries shaped to broadcast against ``like``: ``(n,)`` as it is for
+    one run (``like`` of shape ``(n,)``), ``(n, 1)`` against a batch ``(n, B)``; a ``(n, B)``
+    vector of per-run entries as it is."""
+    return vector[:, None] if like.ndim == 2 and vector.ndim == 1 else vector
