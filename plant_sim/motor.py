@@ -1,14 +1,20 @@
 """DC servo motor: the identified Feedback MS150 Mk2 model of the thesis and a physical one.
 
 Source: M. K. Khan (2003), §7.2.1, eq. (7.1); calibrations from Fig. 7.11 and Fig. 7.18.
+
+Both models serve one run and a batch of runs (:mod:`plant_sim.arrays`): their parameters may
+be ``(B,)`` arrays (:func:`plant_sim.batch.stack_params`), states ``(3, B)``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
+from plant_sim.arrays import stack
+from plant_sim.batch import column
 from plant_sim.model import FloatArray, Model
 from plant_sim.schema import Constraint, param
 
@@ -46,9 +52,10 @@ class MotorParams:
     CONSTRAINTS = (Constraint('a33 < 0 (stable armature)', lambda p: p['a33'] < 0),)
 
     def matrices(self) -> tuple[FloatArray, FloatArray]:
-        """``(A, b)`` of eq. (7.1)."""
-        a = np.array([[0.0, self.a12, 0.0], [0.0, self.a22, self.a23], [0.0, self.a32, self.a33]])
-        return a, np.array([0.0, 0.0, self.b3])
+        """``(A, b)`` of eq. (7.1): ``(3, 3)`` and ``(3,)``, or ``(3, 3, B)`` and ``(3, B)`` when
+        entries vary over a batch of runs (:func:`plant_sim.batch.stack_params`)."""
+        entries = stack(0.0, self.a12, 0.0, 0.0, self.a22, self.a23, 0.0, self.a32, self.a33)
+        return entries.reshape(3, 3, *entries.shape[1:]), stack(0.0, 0.0, self.b3)
 
 
 class DCMotor(Model):
@@ -71,25 +78,26 @@ class DCMotor(Model):
     def __init__(self, params: MotorParams | None = None):
         self.params = params or MotorParams()
         self._a, self._b = self.params.matrices()
-        self._load = np.array([0.0, -self.params.load_gain, 0.0])
+        self._load = stack(0.0, -self.params.load_gain, 0.0)
+        # A x: a matrix product when every run shares A (one run: bit-identical to before), a sum
+        # over the per-run matrices when A varies over a batch
+        self._a_times = self._a.__matmul__ if self._a.ndim == 2 else partial(np.einsum, 'ijb,jb->ib', self._a)
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
-        return self._a @ x + self._b * u[0] + self._load * d[0]
+        return self._a_times(x) + column(self._b, x) * u[0] + column(self._load, x) * d[0]
 
     def h(self, x: FloatArray) -> FloatArray:
         p = self.params
-        return np.array([x[0], x[1], p.deg_per_volt * x[0] + p.deg_offset,
-                         p.rpm_per_volt * x[1] + p.rpm_offset])
+        return stack(x[0], x[1], p.deg_per_volt * x[0] + p.deg_offset, p.rpm_per_volt * x[1] + p.rpm_offset)
 
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
-        lim = self.params.voltage_limit
-        return np.array([-lim]), np.array([lim])
+        return _voltage_limits(self.params.voltage_limit)
 
     def initial_state(self) -> FloatArray:
         return np.zeros(3)
 
     def dc_gain(self) -> FloatArray:
-        """Steady ``d/dt`` of the states per volt: ``[theta', omega, current]`` (theta ramps)."""
+        """Steady ``d/dt`` of the states per volt: ``[theta', omega, current]`` (theta ramps; one run)."""
         a, b = self._a[1:, 1:], self._b[1:]
         omega_i = -np.linalg.solve(a, b)
         return np.array([self.params.a12 * omega_i[0], omega_i[0], omega_i[1]])
@@ -131,18 +139,22 @@ class PhysicalMotor(Model):
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
         p = self.params
         _, omega, current = x
-        return np.array([
+        return stack(
             omega,
             (p.torque_constant * current - p.friction * omega - d[0]) / p.inertia,
             (u[0] - p.resistance * current - p.emf_constant * omega) / p.inductance,
-        ])
+        )
 
     def h(self, x: FloatArray) -> FloatArray:
-        return np.array([x[0], x[1], np.degrees(x[0]), x[1] * 30.0 / np.pi])
+        return stack(x[0], x[1], np.degrees(x[0]), x[1] * 30.0 / np.pi)
 
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
-        lim = self.params.voltage_limit
-        return np.array([-lim]), np.array([lim])
+        return _voltage_limits(self.params.voltage_limit)
 
     def initial_state(self) -> FloatArray:
         return np.zeros(3)
+
+
+def _voltage_limits(limit: float | FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``+-limit`` as ``(1,)`` bounds, or ``(1, B)`` when the limit varies over a batch."""
+    return stack(-limit), stack(limit)

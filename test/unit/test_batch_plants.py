@@ -1,0 +1,232 @@
+"""The batch form of the simulation and of the motor, tanks and ABS models against single runs.
+
+A batch of runs with varied parameters, inputs, disturbances and initial states, stepped
+together, must give every run's trajectory as a single run with that run's values gives it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from plant_sim import DCMotor, ModelError, MotorParams, PhysicalMotor, Simulation, SimulationSettings
+from plant_sim.batch import batch_size, pick_params, stack_params
+from plant_sim.motor import PhysicalMotorParams
+
+RUNS = 5
+STEPS = 200
+
+
+def varied(params, rng: np.random.Generator, fields: dict[str, float], runs: int = RUNS) -> list:
+    """``runs`` copies of ``params`` with each named field scaled by up to +-``fields[name]``."""
+    return [dataclasses.replace(params, **{name: getattr(params, name) * (1.0 + rng.uniform(-spread, spread))
+                                           for name, spread in fields.items()}) for _ in range(runs)]
+
+
+def assert_batch_equals_single_runs(model_type, items, settings, x0s, inputs, disturbances,
+                                    rtol: float = 1e-12) -> Simulation:
+    """Step a batch of ``model_type(stack_params(items))`` and one single run per item; compare each step.
+
+    ``x0s`` ``(n, B)``, ``inputs`` ``(K, m, B)``, ``disturbances`` ``(K, nd, B)``.
+    """
+    batch = Simulation(model_type(stack_params(items)), settings, x0s, runs=len(items))
+    singles = [Simulation(model_type(p), settings, x0s[:, i]) for i, p in enumerate(items)]
+    scale = np.abs(x0s).max() + 1.0
+    for k in range(inputs.shape[0]):
+        batch.step(inputs[k], disturbances[k])
+        for i, single in enumerate(singles):
+            single.step(inputs[k][:, i], disturbances[k][:, i])
+        x = np.stack([s.x for s in singles], axis=1)
+        y = np.stack([s.measure() for s in singles], axis=1)
+        u = np.stack([s.u for s in singles], axis=1)
+        assert batch.x.shape == x.shape and batch.measure().shape == y.shape and batch.u.shape == u.shape
+        np.testing.assert_allclose(batch.x, x, rtol=rtol, atol=rtol * scale, err_msg=f'x at step {k}')
+        np.testing.assert_allclose(batch.measure(), y, rtol=rtol, atol=rtol * scale, err_msg=f'y at step {k}')
+        np.testing.assert_array_equal(batch.u, u)
+    return batch
+
+
+# --- stack_params ---------------------------------------------------------------------------
+
+
+def test_stack_params_keeps_shared_fields_and_stacks_varied_ones():
+    items = [MotorParams(a22=-2.0 - i, voltage_limit=10.0) for i in range(4)]
+    stacked = stack_params(items)
+    assert stacked.voltage_limit == 10.0 and isinstance(stacked.voltage_limit, float)
+    np.testing.assert_array_equal(stacked.a22, [-2.0, -3.0, -4.0, -5.0])
+    assert stacked.a22.dtype == float and batch_size(stacked) == 4
+    assert pick_params(stacked, 2) == items[2]
+    assert stack_params(items[:1]) == items[0] and batch_size(items[0]) is None
+
+
+def test_stack_params_stacks_tuples_of_numbers_as_len_by_runs():
+    items = [SimulationSettings(noise_std=(0.1 * i, 0.2)) for i in range(3)]
+    stacked = stack_params(items)
+    assert stacked.noise_std.shape == (2, 3)
+    np.testing.assert_array_equal(stacked.noise_std[1], 0.2)
+    assert pick_params(stacked, 1) == items[1]
+
+
+@pytest.mark.parametrize(('items', 'field'), [
+    ([SimulationSettings(integrator='rk4'), SimulationSettings(integrator='euler')], 'integrator'),
+    ([SimulationSettings(noise_std=(0.1,)), SimulationSettings(noise_std=(0.1, 0.2))], 'noise_std'),
+])
+def test_stack_params_refuses_a_varied_non_numeric_field_by_name(items, field):
+    with pytest.raises(ModelError, match=rf'SimulationSettings\.{field} differs between the runs'):
+        stack_params(items)
+
+
+def test_stack_params_refuses_nothing_and_mixed_types():
+    with pytest.raises(ModelError, match='at least one'):
+        stack_params([])
+    with pytest.raises(ModelError, match='one dataclass type'):
+        stack_params([MotorParams(), PhysicalMotorParams()])
+
+
+# --- Model.limit_input, Model.stopped -------------------------------------------------------
+
+
+def test_limit_input_clips_a_batch_against_shared_and_per_run_limits():
+    u = np.array([[-20.0, -5.0, 0.0, 5.0, 20.0]])
+    np.testing.assert_array_equal(DCMotor().limit_input(u), [[-10.0, -5.0, 0.0, 5.0, 10.0]])
+    varied_limit = DCMotor(stack_params([MotorParams(voltage_limit=v) for v in (1.0, 2.0, 3.0, 4.0, 30.0)]))
+    np.testing.assert_array_equal(varied_limit.limit_input(u), [[-1.0, -2.0, 0.0, 4.0, 20.0]])
+    assert DCMotor().limit_input([12.0]).tolist() == [10.0]
+
+
+def test_limit_input_refuses_a_non_finite_entry_and_a_wrong_shape():
+    with pytest.raises(ModelError, match=r'non-finite input in run\(s\) \[2\]'):
+        DCMotor().limit_input(np.array([[0.0, 1.0, np.nan]]))
+    with pytest.raises(ModelError, match='expected 1 inputs'):
+        DCMotor().limit_input(np.zeros((2, 3)))
+
+
+def test_stopped_defaults_to_never_for_a_model_without_a_stop():
+    assert DCMotor().stopped(np.zeros(3)) is False
+    stopped = DCMotor().stopped(np.zeros((3, 4)))
+    assert stopped.shape == (4,) and not stopped.any()
+
+
+# --- Simulation(runs=B) ---------------------------------------------------------------------
+
+
+def test_batch_simulation_shapes_and_a_shared_start():
+    sim = Simulation(DCMotor(), SimulationSettings(), runs=3)
+    assert sim.x.shape == (3, 3) and sim.u.shape == (1, 3) and sim.d.shape == (1, 3)
+    assert sim.measure().shape == (4, 3)
+    sim.step([1.0])                      # one input for every run
+    assert sim.u.shape == (1, 3) and np.all(sim.x == sim.x[:, :1])
+    with pytest.raises(ModelError, match=r'x0 needs 3 entries .* or \(3, 3\)'):
+        Simulation(DCMotor(), x0=np.zeros((3, 2)), runs=3)
+    with pytest.raises(ModelError, match='positive number of runs'):
+        Simulation(DCMotor(), runs=0)
+    with pytest.raises(ModelError, match='dt is shared by every run'):
+        Simulation(DCMotor(), stack_params([SimulationSettings(dt=1e-3), SimulationSettings(dt=2e-3)]), runs=2)
+
+
+def test_each_runs_noise_is_the_single_run_noise_of_its_seed():
+    seeds = np.array([3, 7, 3, 0, 12345])
+    std = (0.01, 0.02, 0.5, 3.0)
+    batch = Simulation(DCMotor(), SimulationSettings(noise_std=std, seed=seeds), runs=len(seeds))
+    singles = [Simulation(DCMotor(), SimulationSettings(noise_std=std, seed=int(s))) for s in seeds]
+    u = np.linspace(-1.0, 1.0, len(seeds))[None, :]
+    for k in range(1500):                # past one block of noise (1024 steps)
+        if k == 700:                     # the noise switched off and on again: no draws meanwhile
+            for sim in (batch, *singles):
+                sim.configure(SimulationSettings(seed=sim.settings.seed))
+        if k == 710:
+            for sim in (batch, *singles):
+                sim.configure(SimulationSettings(noise_std=std, seed=sim.settings.seed))
+        batch.step(u)
+        for i, single in enumerate(singles):
+            single.step(u[:, i])
+        np.testing.assert_array_equal(batch.measure(), np.stack([s.measure() for s in singles], axis=1))
+    noise = batch.measure() - batch.model.h(batch.x)
+    np.testing.assert_allclose(noise[:, 0], noise[:, 2], rtol=1e-9, atol=1e-12)    # the same seed 3
+    assert np.all(np.abs(noise[:, 0] - noise[:, 1]) > 1e-6 * np.asarray(std))
+
+
+def test_batch_noise_refuses_bad_seeds():
+    with pytest.raises(ModelError, match='one entry per run'):
+        Simulation(DCMotor(), SimulationSettings(seed=np.array([1, 2])), runs=3)
+    with pytest.raises(ModelError, match='whole numbers'):
+        Simulation(DCMotor(), SimulationSettings(seed=np.array([1.5, 2.0])), runs=2)
+
+
+def test_a_model_with_a_past_is_refused_as_a_batch_without_a_batch_delay_line():
+    from plant_sim import delay
+    from plant_sim.engine import ICEngine, ICEngineParams
+    model = ICEngine(ICEngineParams(torque_model='delayed'))
+    if hasattr(delay, 'batch_line'):
+        assert Simulation(model, runs=2).x.shape == (len(model.state_names), 2)
+    else:
+        with pytest.raises(ModelError, match='cannot run as a batch yet'):
+            Simulation(model, runs=2)
+
+
+def test_nan_in_one_run_stays_in_that_run():
+    x0 = np.zeros((3, 3))
+    x0[1, 1] = np.nan
+    sim = Simulation(PhysicalMotor(), SimulationSettings(), x0, runs=3)
+    for _ in range(20):
+        sim.step([1.0])
+    assert np.all(np.isnan(sim.x[1:, 1])) and np.all(np.isfinite(sim.x[:, [0, 2]]))
+
+
+# --- the motors -----------------------------------------------------------------------------
+
+
+def _motor_case(params, fields, seed):
+    rng = np.random.default_rng(seed)
+    items = varied(params, rng, fields)
+    x0s = rng.uniform(-1.0, 1.0, (3, RUNS))
+    inputs = rng.uniform(-12.0, 12.0, (STEPS, 1, RUNS))      # beyond the limits too
+    loads = np.repeat(rng.uniform(0.0, 40.0, (STEPS // 20, 1, RUNS)), 20, axis=0)
+    return items, x0s, inputs, loads
+
+
+def test_dc_motor_batch_equals_single_runs():
+    fields = {'a12': 0.2, 'a22': 0.3, 'a23': 0.2, 'a32': 0.2, 'a33': 0.2, 'b3': 0.3, 'voltage_limit': 0.5,
+              'load_gain': 0.5, 'deg_per_volt': 0.1, 'rpm_offset': 0.5}
+    items, x0s, inputs, loads = _motor_case(MotorParams(), fields, 1)
+    assert_batch_equals_single_runs(DCMotor, items, SimulationSettings(dt=1e-3, substeps=2), x0s, inputs, loads)
+
+
+def test_dc_motor_batch_with_shared_params_equals_single_runs():
+    items, x0s, inputs, loads = _motor_case(MotorParams(), {}, 2)
+    assert_batch_equals_single_runs(DCMotor, items, SimulationSettings(dt=1e-3, substeps=2), x0s, inputs, loads)
+
+
+def test_physical_motor_batch_equals_single_runs():
+    fields = {'resistance': 0.3, 'inductance': 0.3, 'torque_constant': 0.2, 'emf_constant': 0.2,
+              'inertia': 0.5, 'friction': 0.9, 'voltage_limit': 0.5}
+    items, x0s, inputs, loads = _motor_case(PhysicalMotorParams(), fields, 3)
+    assert_batch_equals_single_runs(PhysicalMotor, items, SimulationSettings(dt=1e-4, substeps=4), x0s,
+                                    inputs, loads * 1e-4)
+
+
+def test_dc_motor_single_run_is_the_matrix_formula_bit_for_bit():
+    # the batch form keeps one run's f = A x + b u + e load, as eq. (7.1) reads
+    p = MotorParams()
+    model = DCMotor(p)
+    a = np.array([[0.0, p.a12, 0.0], [0.0, p.a22, p.a23], [0.0, p.a32, p.a33]])
+    b, e = np.array([0.0, 0.0, p.b3]), np.array([0.0, -p.load_gain, 0.0])
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        x, u, d = rng.normal(size=3) * 10.0, rng.normal(size=1), rng.uniform(0, 50, 1)
+        assert np.array_equal(model.f(0.0, x, u, d), a @ x + b * u[0] + e * d[0])
+        assert np.array_equal(model.h(x), [x[0], x[1], p.deg_per_volt * x[0] + p.deg_offset,
+                                           p.rpm_per_volt * x[1] + p.rpm_offset])
+
+
+def test_physical_motor_single_run_is_the_old_formula_bit_for_bit():
+    p = PhysicalMotorParams()
+    model = PhysicalMotor(p)
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        x, u, d = rng.normal(size=3) * 10.0, rng.normal(size=1), rng.normal(size=1) * 1e-3
+        old = np.array([x[1], (p.torque_constant * x[2] - p.friction * x[1] - d[0]) / p.inertia,
+                        (u[0] - p.resistance * x[2] - p.emf_constant * x[1]) / p.inductance])
+        assert np.array_equal(model.f(0.0, x, u, d), old)
