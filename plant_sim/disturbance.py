@@ -5,12 +5,13 @@ A model lists its disturbance inputs (``load_torque``, ``leak1``, ``road``, ...)
 ``d_times`` / ``d_values`` (from sim time ``d_times[i]`` on, ``d_values[i]``; before the
 first time, ``d``). A disturbance with named levels (``Model.disturbance_levels``) takes the
 level names and enters ``d`` as the level's index. :class:`DisturbanceSchedule` evaluates
-them; plant nodes and offline runs use the same code.
+them; plant nodes and offline runs use the same code, for one run or a batch of runs.
 """
 
 from __future__ import annotations
 
 import bisect
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -47,23 +48,58 @@ def disturbance_parameters(model_type: type) -> Schema:
 
 
 class DisturbanceSchedule:
-    """``d(t)`` from the disturbance parameters: piecewise constant, levels as indices."""
+    """``d(t)`` from the disturbance parameters: piecewise constant, levels as indices.
 
-    def __init__(self, model_type: type, values: dict[str, Any]):
+    ``values`` is one run's parameter mapping (``at(t)`` gives ``(nd,)``) or a sequence of
+    them, one per run of a batch (``at(t)`` gives ``(nd, B)``; each column is what the
+    schedule of that run's mapping gives). In a batch the runs that share a disturbance's
+    change times share one look-up of the time, so a batch whose runs share the times (values
+    varied, the usual sweep) costs about as much as one run.
+    """
+
+    def __init__(self, model_type: type, values: Mapping[str, Any] | Sequence[Mapping[str, Any]]):
+        self._batch = not isinstance(values, Mapping)
+        runs = list(values) if self._batch else [values]
+        if not runs:
+            msg = 'a batch disturbance schedule needs the parameters of at least one run'
+            raise ValueError(msg)
+        self._runs = len(runs)
         self._entries = []
         for name in model_type.disturbance_names:
             levels = model_type.disturbance_levels.get(name)
             code = (lambda v, lv=levels: float(lv.index(v))) if levels else float
-            self._entries.append((code(values[name]), tuple(values[f'{name}_times']),
-                                  tuple(code(v) for v in values[f'{name}_values'])))
-        self._constant = not any(times for _, times, _ in self._entries)
-        self._d = np.array([base for base, _, _ in self._entries])
+            # runs with the same change times: (times, run indices, values table (1 + len(times), runs))
+            groups: dict[tuple[float, ...], tuple[list[int], list[list[float]]]] = {}
+            for i, run in enumerate(runs):
+                times = tuple(run[f'{name}_times'])
+                column = [code(run[name]), *(code(v) for v in run[f'{name}_values'])]
+                indices, columns = groups.setdefault(times, ([], []))
+                indices.append(i)
+                columns.append(column)
+            self._entries.append([(times, np.array(indices) if len(groups) > 1 else slice(None),
+                                   np.array(columns, dtype=float).T) for times, (indices, columns) in groups.items()])
+        self._constant = not any(times for entry in self._entries for times, _, _ in entry)
+        self._d = self._evaluate(None)
+        self._steps, self._last = (0,) * sum(len(entry) for entry in self._entries), self._d
 
     def at(self, t: float) -> np.ndarray:
+        """The disturbances in force at sim time ``t``: ``(nd,)``, or ``(nd, B)`` for a batch.
+
+        The array returned is shared until the next change: read it, do not write to it."""
         if self._constant:
             return self._d
-        d = np.empty(len(self._entries))
-        for i, (base, times, vals) in enumerate(self._entries):
-            j = bisect.bisect_right(times, t + 1e-9)  # stamps are whole nanoseconds
-            d[i] = base if j == 0 else vals[j - 1]
-        return d
+        # stamps are whole nanoseconds
+        steps = tuple(bisect.bisect_right(times, t + 1e-9) for entry in self._entries for times, _, _ in entry)
+        if steps != self._steps:
+            self._steps, self._last = steps, self._evaluate(steps)
+        return self._last
+
+    def _evaluate(self, steps: tuple[int, ...] | None) -> np.ndarray:
+        """``d`` for the change ``steps[g]`` in force in each group of runs (None: before every change)."""
+        d = np.empty((len(self._entries), self._runs))
+        g = 0
+        for i, entry in enumerate(self._entries):
+            for _, runs, table in entry:
+                d[i, runs] = table[0 if steps is None else steps[g]]
+                g += 1
+        return d if self._batch else d[:, 0]

@@ -155,15 +155,13 @@ def test_batch_noise_refuses_bad_seeds():
         Simulation(DCMotor(), SimulationSettings(seed=np.array([1.5, 2.0])), runs=2)
 
 
-def test_a_model_with_a_past_is_refused_as_a_batch_without_a_batch_delay_line():
+def test_a_model_with_a_past_is_refused_as_a_batch_without_a_batch_delay_line(monkeypatch):
+    # the batch line itself is plant_sim.delay's (its tests); here: the refusal where it is missing
     from plant_sim import delay
     from plant_sim.engine import ICEngine, ICEngineParams
-    model = ICEngine(ICEngineParams(torque_model='delayed'))
-    if hasattr(delay, 'batch_line'):
-        assert Simulation(model, runs=2).x.shape == (len(model.state_names), 2)
-    else:
-        with pytest.raises(ModelError, match='cannot run as a batch yet'):
-            Simulation(model, runs=2)
+    monkeypatch.delattr(delay, 'batch_line', raising=False)
+    with pytest.raises(ModelError, match='cannot run as a batch yet'):
+        Simulation(ICEngine(ICEngineParams(torque_model='delayed')), runs=2)
 
 
 def test_nan_in_one_run_stays_in_that_run():
@@ -230,3 +228,45 @@ def test_physical_motor_single_run_is_the_old_formula_bit_for_bit():
         old = np.array([x[1], (p.torque_constant * x[2] - p.friction * x[1] - d[0]) / p.inertia,
                         (u[0] - p.resistance * x[2] - p.emf_constant * x[1]) / p.inductance])
         assert np.array_equal(model.f(0.0, x, u, d), old)
+
+
+# --- disturbance schedules ------------------------------------------------------------------
+
+
+def _rig_disturbances(leak1: float, times1: tuple, values1: tuple, leak2: float = 0.0,
+                      times2: tuple = (), values2: tuple = ()) -> dict:
+    return {'leak1': leak1, 'leak1_times': times1, 'leak1_values': values1,
+            'leak2': leak2, 'leak2_times': times2, 'leak2_values': values2}
+
+
+@pytest.mark.parametrize('shared_times', [True, False])
+def test_batch_schedule_equals_each_runs_schedule(shared_times):
+    from plant_sim.disturbance import DisturbanceSchedule
+    from plant_sim.tanks import TanksRig
+    rng = np.random.default_rng(6)
+    runs = []
+    for i in range(RUNS):
+        times = (1.0, 2.5, 2.5, 4.0) if shared_times else tuple(sorted(rng.uniform(0.0, 5.0, i % 3 + 1)))
+        runs.append(_rig_disturbances(rng.uniform(0, 1), times, tuple(rng.uniform(0, 1, len(times))),
+                                      0.1 * i, (3.0,) if i % 2 else (), (0.9,) if i % 2 else ()))
+    batch = DisturbanceSchedule(TanksRig, runs)
+    singles = [DisturbanceSchedule(TanksRig, run) for run in runs]
+    for t in np.arange(0.0, 6.0, 0.01):
+        d = batch.at(t)
+        assert d.shape == (2, RUNS)
+        np.testing.assert_array_equal(d, np.stack([s.at(t) for s in singles], axis=1))
+
+
+def test_batch_schedule_of_levels_and_of_constants():
+    from plant_sim.abs import ROAD_NAMES, AntilockBrake
+    from plant_sim.disturbance import DisturbanceSchedule
+    runs = [{'road': 'dry_asphalt', 'road_times': (0.5,), 'road_values': ('ice',)},
+            {'road': 'snow', 'road_times': (), 'road_values': ()}]
+    schedule = DisturbanceSchedule(AntilockBrake, runs)
+    assert schedule.at(0.0).tolist() == [[0.0, ROAD_NAMES.index('snow')]]
+    assert schedule.at(0.6).tolist() == [[ROAD_NAMES.index('ice'), ROAD_NAMES.index('snow')]]
+    constant = DisturbanceSchedule(AntilockBrake, runs[1:] * 3)
+    assert constant.at(10.0).tolist() == [[ROAD_NAMES.index('snow')] * 3]
+    assert DisturbanceSchedule(DCMotor, [{'load_torque': 1.0, 'load_torque_times': (),
+                                          'load_torque_values': ()}] * 2).at(0.0).shape == (1, 2)
+    assert DisturbanceSchedule(AntilockBrake, runs[0]).at(0.6).shape == (1,)
