@@ -9,6 +9,7 @@ The verbs and their argument order follow the ros2 CLI, so habits carry over::
     hosm launch <scenario> [--bag-dir DIR] [--timeout S] [--set NODE:NAME=VALUE]
     hosm launch --list   (or: hosm scenarios)
     hosm design <scenario> [--envelope FILE] [--range NAME=LO:HI] [--out FILE] [--verify]
+    hosm sweep <scenario> [--grid T=LO:HI:N] [--vary T=LAW:A:B -n N] [--out FILE] [--scheduler ADDR]
 
 Errors and exits follow ros2cli (see :mod:`hosm_ros.cli.errors` and ``EPILOG``); shell
 completion comes from argcomplete (``eval "$(register-python-argcomplete hosm)"``).
@@ -95,12 +96,12 @@ class _VersionAction(argparse.Action):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from hosm_ros.cli import bag, design, launch, param, run
+    from hosm_ros.cli import bag, design, launch, param, run, sweep
     parser = argparse.ArgumentParser(prog='hosm', description=DESCRIPTION, epilog=EPILOG,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--version', action=_VersionAction)
     verbs = parser.add_subparsers(dest='verb', metavar='VERB')
-    for module in (run, param, bag, launch, design):
+    for module in (run, param, bag, launch, design, sweep):
         module.add_parser(verbs)
     launch.add_scenarios_parser(verbs)
     _complete_bag_paths(parser)

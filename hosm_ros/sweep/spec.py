@@ -1,0 +1,538 @@
+"""What a sweep runs: ``--grid``, ``--vary``, ``--set`` parsed, drawn and checked before any run.
+
+Syntax (``TARGET`` is ``NODE:PARAM``, or ``NODE:PARAM[i]`` for entry ``i`` of a vector
+parameter such as a plant's ``initial_state`` or a controller's ``reference``):
+
+- ``--grid TARGET=LO:HI:N``: ``N`` values from ``LO`` to ``HI``, both ends included
+  (:func:`numpy.linspace`); ``--grid TARGET=V1,V2,...``: the listed values (``=V`` alone: one);
+- ``--vary TARGET=uniform:LO:HI``, ``normal:MEAN:STD`` or ``loguniform:LO:HI``, with ``-n N``
+  draws from ``--seed S``;
+- ``--set NODE:PARAM=VALUE``: a fixed override, exactly as ``hosm launch --set`` takes it.
+
+Decisions, with their reasons:
+
+- A number written ``P%`` is the scenario's value ``v`` (its files with the ``--set``s) changed
+  by ``P`` percent, ``v (1 + P/100)``: ``uniform:-20%:+20%`` is ``0.8 v`` to ``1.2 v`` (the
+  issue's own example); a standard deviation written ``P%`` is ``P/100 |v|``.
+- ``plant`` names the scenario's plant node and ``controller`` its controller when no node has
+  that name (the issue writes ``plant:J``; the motor's node is ``motor_plant``); the table and
+  its ``set`` column name the real nodes, so that ``hosm launch`` takes a row's ``set`` as it is.
+- Runs are the grid's points in the order of the ``--grid`` options, the last one varying
+  fastest, each with the same ``n`` draws (common random numbers: the difference between two
+  points is not blurred by different draws); the draw index varies fastest of all.
+- The draws come from one :func:`numpy.random.default_rng` seeded with ``--seed`` (default 0),
+  ``n`` values per ``--vary`` option in the order given, before any run: the seed fixes them,
+  the chunking and the workers do not. ``loguniform`` is ``exp`` of a uniform draw of ``log``.
+- Only numbers that the batch can carry per run may vary: a ``double`` or ``double_array``
+  parameter of the plant's model, disturbances or simulation settings (and its
+  ``initial_state``), or of the controller's law and channels. Not ``dt`` or ``duration`` (every
+  run of a batch steps together), not a choice, flag, string or integer (they shape the run,
+  see the batch contract), not a node setting (``mode``, timeouts). A vector parameter that is
+  not per channel varies one entry at a time (``initial_state[1]``).
+- ``--duration D`` is ``--set PLANT:duration=D``, as a plant node takes it, so a row's ``set``
+  reproduces its run's length too.
+
+Every run's values are checked by the schemas before any run (:meth:`Baseline.problems`: the
+model's, the disturbances', the simulation's, the controller's :meth:`~hosm_ros.control.Controller.check`,
+which knows e.g. ``lam > u0`` of Khan's law), and the first refused run is named with why.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import re
+import shlex
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import yaml
+
+from hosm_ros import offline
+from hosm_ros import scenario as scenario_mod
+from hosm_ros.cli import overrides as overrides_mod
+from hosm_ros.cli.errors import did_you_mean
+from plant_sim import MODELS, SimulationSettings
+from plant_sim.disturbance import disturbance_parameters
+from plant_sim.schema import ParamSpec, Schema, SchemaError
+
+#: The distributions of ``--vary`` and their two numbers.
+DISTRIBUTIONS = {'uniform': ('LO', 'HI'), 'normal': ('MEAN', 'STD'), 'loguniform': ('LO', 'HI')}
+#: Parameters that cannot differ between the runs of one batch: they step together.
+FIXED_OVER_BATCH = ('dt', 'duration')
+#: Kinds of parameter that may vary over the runs (numbers the batch carries per run).
+VARYING_KINDS = ('double', 'double_array')
+
+_TARGET = re.compile(r'(?P<node>[^:\s]+):(?P<name>[A-Za-z_][A-Za-z0-9_.]*)(\[(?P<index>\d+)\])?$')
+
+Overrides = dict[str, dict[str, Any]]
+
+
+class SpecError(ValueError):
+    """A sweep specification that is malformed or that the scenario refuses (one line)."""
+
+
+@dataclass(frozen=True)
+class Number:
+    """A number as written: absolute, or ``relative`` (``P%``: ``value`` is ``P``)."""
+
+    value: float
+    relative: bool = False
+
+    def offset(self, base: float) -> float:
+        """The number, or ``base (1 + P/100)`` for ``P%``."""
+        return base * (1.0 + self.value / 100.0) if self.relative else self.value
+
+    def scale(self, base: float) -> float:
+        """The number, or ``P/100 |base|`` for ``P%`` (a spread)."""
+        return abs(base) * self.value / 100.0 if self.relative else self.value
+
+
+@dataclass(frozen=True)
+class Target:
+    """``node:name`` or ``node:name[index]`` (``node`` as resolved to the scenario's node)."""
+
+    node: str
+    name: str
+    index: int | None = None
+
+    @property
+    def label(self) -> str:
+        return f'{self.node}:{self.name}' + ('' if self.index is None else f'[{self.index}]')
+
+
+@dataclass(frozen=True)
+class Axis:
+    """A ``--grid`` option: its target and values."""
+
+    target: Target
+    values: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Draw:
+    """A ``--vary`` option resolved to absolute numbers: ``law`` with ``a``, ``b``."""
+
+    target: Target
+    law: str
+    a: float
+    b: float
+
+    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        if self.law == 'uniform':
+            return rng.uniform(self.a, self.b, n)
+        if self.law == 'normal':
+            return rng.normal(self.a, self.b, n)
+        return np.exp(rng.uniform(math.log(self.a), math.log(self.b), n))
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: its index, grid point and draw (-1: none), varied values and overrides."""
+
+    index: int
+    point: tuple[int, ...]
+    draw: int
+    values: tuple[float, ...]
+    overrides: Overrides
+
+    @property
+    def set_text(self) -> str:
+        """The run's ``--set`` arguments at full precision, shell-quoted (``hosm launch`` takes them)."""
+        return set_arguments(self.overrides)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A checked sweep: the scenario, the fixed overrides, the axes, draws and runs."""
+
+    scenario: str
+    fixed: Overrides
+    axes: tuple[Axis, ...]
+    draws: tuple[Draw, ...]
+    n: int
+    seed: int
+    runs: tuple[RunSpec, ...]
+    tracked: tuple[str, ...] = ()       # the output each channel tracks
+    state_names: tuple[str, ...] = ()   # the plant model's states
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The varied parameters' column names, grid axes first."""
+        return tuple(a.target.label for a in self.axes) + tuple(d.target.label for d in self.draws)
+
+
+def parse_number(text: str, what: str) -> Number:
+    """``'0.3'`` or ``'-20%'`` as a :class:`Number`; refuses anything else with ``what`` in the line."""
+    text = text.strip()
+    relative = text.endswith('%')
+    try:
+        value = float(text[:-1] if relative else text)
+    except ValueError:
+        msg = f'{what}: {text!r} is not a number (or a number with %)'
+        raise SpecError(msg) from None
+    if not math.isfinite(value):
+        msg = f'{what}: {text!r} is not finite'
+        raise SpecError(msg)
+    return Number(value, relative)
+
+
+def split_option(option: str, item: str, form: str) -> tuple[str, str]:
+    """``'NODE:PARAM=REST'`` -> ``('NODE:PARAM', 'REST')``; refuses a missing ``=``."""
+    target, eq, rest = item.partition('=')
+    if not eq or not target.strip() or not rest.strip():
+        msg = f'{option} takes {form}, not {item!r}'
+        raise SpecError(msg)
+    return target.strip(), rest.strip()
+
+
+def parse_target(option: str, text: str, scn: scenario_mod.Scenario) -> Target:
+    """``NODE:PARAM[i]`` with ``plant`` / ``controller`` standing for the scenario's nodes."""
+    match = _TARGET.match(text)
+    if not match:
+        msg = f'{option} {text!r}: a target is NODE:PARAM or NODE:PARAM[i] (an entry of a vector)'
+        raise SpecError(msg)
+    node = match['node']
+    names = [n.name for n in scn.nodes]
+    if node not in names:
+        aliases = {'plant': [scn.plant.name], 'controller': [c.name for c in scn.controllers]}
+        if len(aliases.get(node, ())) == 1:
+            node = aliases[node][0]
+        else:
+            msg = (f'{option} {text!r}: scenario {scn.name} has no node {node!r}{did_you_mean(node, names)}; '
+                   f'its nodes: {", ".join(names)}')
+            raise SpecError(msg)
+    index = match['index']
+    return Target(node, match['name'], None if index is None else int(index))
+
+
+def parse_grid(item: str, scn: scenario_mod.Scenario) -> tuple[Target, list[Number], int | None]:
+    """``TARGET=LO:HI:N`` -> (target, [LO, HI], N); ``TARGET=V1,V2`` -> (target, values, None)."""
+    form = 'NODE:PARAM=LO:HI:N or NODE:PARAM=V1,V2,...'
+    text, rest = split_option('--grid', item, form)
+    target = parse_target('--grid', text, scn)
+    if ':' in rest:
+        parts = rest.split(':')
+        if len(parts) != 3:
+            msg = f'--grid {item!r}: a range is LO:HI:N (three fields), not {rest!r}'
+            raise SpecError(msg)
+        try:
+            n = int(parts[2])
+        except ValueError:
+            msg = f'--grid {item!r}: N must be a whole number of points, not {parts[2]!r}'
+            raise SpecError(msg) from None
+        if n <= 0:
+            msg = f'--grid {item!r}: N must be at least 1, not {n}'
+            raise SpecError(msg)
+        return target, [parse_number(p, f'--grid {item!r}') for p in parts[:2]], n
+    values = [parse_number(p, f'--grid {item!r}') for p in rest.split(',') if p.strip()]
+    if not values:
+        msg = f'--grid {item!r}: no values'
+        raise SpecError(msg)
+    return target, values, None
+
+
+def parse_vary(item: str, scn: scenario_mod.Scenario) -> tuple[Target, str, Number, Number]:
+    """``TARGET=LAW:A:B`` -> (target, law, A, B)."""
+    form = 'NODE:PARAM=uniform:LO:HI, normal:MEAN:STD or loguniform:LO:HI'
+    text, rest = split_option('--vary', item, form)
+    target = parse_target('--vary', text, scn)
+    parts = rest.split(':')
+    if parts[0] not in DISTRIBUTIONS:
+        msg = (f'--vary {item!r}: no distribution {parts[0]!r}{did_you_mean(parts[0], DISTRIBUTIONS)}; '
+               f'available: {", ".join(DISTRIBUTIONS)}')
+        raise SpecError(msg)
+    if len(parts) != 3:
+        a, b = DISTRIBUTIONS[parts[0]]
+        msg = f'--vary {item!r}: {parts[0]} takes {parts[0]}:{a}:{b}, not {rest!r}'
+        raise SpecError(msg)
+    return target, parts[0], parse_number(parts[1], f'--vary {item!r}'), parse_number(parts[2], f'--vary {item!r}')
+
+
+def _picked(values: Mapping[str, Any], schema: Schema) -> dict[str, Any]:
+    """``values`` of ``schema``'s parameters, on its defaults, as schema values."""
+    picked = {k: (tuple(v) if isinstance(v, list) else v) for k, v in values.items() if k in schema.specs}
+    return schema.coerce({**schema.defaults(), **picked})
+
+
+class Baseline:
+    """The scenario with the fixed ``--set``s: the specs and values of its parameters, and the
+    checks of a run's overrides (the schemas the plant and controller are built with)."""
+
+    def __init__(self, scn: scenario_mod.Scenario):
+        from hosm_ros.nodes.plant import NODE_SCHEMA
+        from plant_sim.model import ModelError
+        self.scenario = scn
+        try:
+            sim, self.controller, _ = offline.build(scn)
+        except (SchemaError, ModelError, scenario_mod.ScenarioError) as exc:
+            msg = f'scenario {scn.name} with these --set values cannot run: {exc}'
+            raise SpecError(msg) from None
+        self.plant_name = scn.plant.name
+        self.controller_name = scn.controllers[0].name
+        self.plant_values = {**scn.plant.file_parameters(), **scn.plant.parameters}
+        model_type, params_type = MODELS[self._model_name()]
+        self.plant_schemas = (Schema.from_dataclass(params_type), disturbance_parameters(model_type),
+                              Schema.from_dataclass(SimulationSettings))
+        self.node_schema = NODE_SCHEMA
+        self.initial_state = tuple(float(v) for v in sim.x)
+        self.state_names = tuple(sim.model.state_names)
+        self.dt = float(sim.settings.dt)
+        self.duration = float(scn.duration)
+        self.model_type, self.params_type = model_type, params_type
+        self.limits = sim.model.input_limits()
+        self.tracked = tuple(self.controller.values['tracked_outputs'])
+
+    def _model_name(self) -> str:
+        return str(self.plant_values.get('model') or scenario_mod.PLANT_EXECUTABLES[self.scenario.plant.executable])
+
+    def spec(self, option: str, target: Target) -> ParamSpec:
+        """The schema entry of a varied target; refuses one that cannot vary over a batch."""
+        if target.node == self.plant_name:
+            schemas = [*self.plant_schemas, self.node_schema]
+        elif target.node == self.controller_name:
+            schemas = [self.controller.schema]
+        else:
+            msg = f'{option} {target.label}: only the plant and the controller are run offline'
+            raise SpecError(msg)
+        spec = next((s.specs[target.name] for s in schemas if target.name in s.specs), None)
+        if spec is None or (target.node == self.plant_name and spec.name in self.node_schema.specs
+                            and spec.name != 'initial_state'):
+            kind = 'a node setting' if spec is not None else 'not a model, simulation or law parameter'
+            msg = f'{option} {target.label}: cannot vary over the runs ({kind}); only numbers of the model and law vary'
+            raise SpecError(msg)
+        if spec.name in FIXED_OVER_BATCH or spec.kind not in VARYING_KINDS:
+            why = ('every run of a batch steps together' if spec.name in FIXED_OVER_BATCH
+                   else f'a {spec.kind.replace("_", " ")} shapes the run: give it with --set')
+            msg = f'{option} {target.label}: {spec.name} cannot differ over the runs ({why})'
+            raise SpecError(msg)
+        if spec.kind == 'double_array' and target.index is None and not spec.per_channel:
+            msg = f'{option} {target.label}: {spec.name} is a vector: vary one entry, {target.label}[i]'
+            raise SpecError(msg)
+        if spec.kind == 'double' and target.index is not None:
+            msg = f'{option} {target.label}: {spec.name} is a number, it has no entries'
+            raise SpecError(msg)
+        return spec
+
+    def value(self, target: Target) -> Any:
+        """The scenario's value of ``target``'s parameter (a float or a tuple of floats)."""
+        if target.node == self.controller_name:
+            return self.controller.values[target.name]
+        if target.name == 'initial_state':
+            return self.initial_state
+        for schema in self.plant_schemas:
+            if target.name in schema.specs:
+                return _picked(self.plant_values, schema)[target.name]
+        raise KeyError(target.name)
+
+    def entry(self, option: str, target: Target) -> float:
+        """The scenario's number at ``target`` (the base of ``%``); refuses an index out of range."""
+        value = self.value(target)
+        if not isinstance(value, tuple):
+            return float(value)
+        if target.index is not None:
+            if target.index >= len(value):
+                msg = (f'{option} {target.label}: {target.name} has {len(value)} entries '
+                       f'(0 to {len(value) - 1}) in scenario {self.scenario.name}')
+                raise SpecError(msg)
+            return float(value[target.index])
+        if len(set(value)) > 1:
+            msg = f'{option} {target.label}: {target.name} differs per channel {list(value)}: vary one entry, [i]'
+            raise SpecError(msg)
+        return float(value[0]) if value else math.nan
+
+    def input_limits(self, overrides: Mapping[str, Mapping[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
+        """The plant's input limits in a run with ``overrides`` (the run's own model)."""
+        plant = overrides.get(self.plant_name, {})
+        if not any(name in self.plant_schemas[0].specs for name in plant):
+            return self.limits
+        values = {**self.plant_values, **plant}
+        return self.model_type(self.params_type(**_picked(values, self.plant_schemas[0]))).input_limits()
+
+    def run_duration(self, overrides: Mapping[str, Mapping[str, Any]]) -> float:
+        """A run's sim time: a plant ``duration`` override, else the scenario's."""
+        return float(overrides.get(self.plant_name, {}).get('duration') or self.duration)
+
+    def problems(self, overrides: Mapping[str, Mapping[str, Any]]) -> list[str]:
+        """Why the plant or the controller would refuse a run with ``overrides`` (empty: none)."""
+        reasons = []
+        plant = overrides.get(self.plant_name, {})
+        if plant:
+            values = {**self.plant_values, **plant}
+            for schema in self.plant_schemas:
+                reasons += schema.validate(_picked(values, schema))
+            x0 = values.get('initial_state')
+            if x0 and len(x0) != len(self.state_names):
+                reasons.append(f'initial_state needs {len(self.state_names)} entries {self.state_names}')
+        controller = overrides.get(self.controller_name, {})
+        if controller:
+            reasons += self.controller.check(controller)
+        return reasons
+
+
+def batch_problem(scn: scenario_mod.Scenario) -> str | None:
+    """Why ``scn`` cannot run batched (:func:`hosm_ros.offline.batch_problem`), None if it can."""
+    if hasattr(offline, 'batch_problem'):
+        return offline.batch_problem(scn)
+    n = len(scn.controllers)
+    return None if n == 1 else f'offline runs take exactly one controller, not {n}'
+
+
+def _fixed(scn: scenario_mod.Scenario, sets: Sequence[str], duration: float | None) -> Overrides:
+    try:
+        fixed = overrides_mod.parse(sets)
+    except overrides_mod.OverrideError as exc:
+        raise SpecError(str(exc)) from None
+    if duration is not None:
+        if not duration > 0 or not math.isfinite(duration):
+            msg = f'--duration must be > 0 s, not {duration:g}'
+            raise SpecError(msg)
+        fixed.setdefault(scn.plant.name, {})['duration'] = float(duration)
+    return fixed
+
+
+def plan(scn: scenario_mod.Scenario, grids: Sequence[str] = (), varies: Sequence[str] = (),
+         sets: Sequence[str] = (), n: int | None = None, seed: int = 0, duration: float | None = None) -> Plan:
+    """The checked runs of a sweep of ``scn`` (see the module docstring); :class:`SpecError`
+    with one line for the first problem, before anything runs."""
+    if n is not None and n <= 0:
+        msg = f'-n must be at least 1 draw, not {n}'
+        raise SpecError(msg)
+    if n is not None and not varies:
+        msg = '-n draws need a --vary NODE:PARAM=LAW:A:B to draw'
+        raise SpecError(msg)
+    if varies and n is None:
+        msg = '--vary needs -n N, the number of draws'
+        raise SpecError(msg)
+    why = batch_problem(scn)
+    if why:
+        msg = f'scenario {scn.name} cannot be swept offline: {why}'
+        raise SpecError(msg)
+    fixed = _fixed(scn, sets, duration)
+    grid_items = [parse_grid(item, scn) for item in grids]
+    vary_items = [parse_vary(item, scn) for item in varies]
+    targets = [g[0] for g in grid_items] + [v[0] for v in vary_items]
+    labels = [t.label for t in targets]
+    repeated = sorted({label for label in labels if labels.count(label) > 1})
+    if repeated:
+        msg = f'{", ".join(repeated)} is given more than once (one --grid or --vary per parameter)'
+        raise SpecError(msg)
+    names: Overrides = {}
+    for node, values in fixed.items():
+        names.setdefault(node, {}).update(values)
+    for t in targets:
+        names.setdefault(t.node, {})[t.name] = None
+    try:
+        overrides_mod.check(scn, names, recording=False)
+    except overrides_mod.OverrideError as exc:
+        raise SpecError(str(exc)) from None
+    base = Baseline(offline.with_overrides(scn, fixed))
+    axes = []
+    for (target, numbers, count), item in zip(grid_items, grids):
+        option = '--grid'
+        base.spec(option, target)
+        v = base.entry(option, target) if any(x.relative for x in numbers) else math.nan
+        if count is None:
+            values = tuple(x.offset(v) for x in numbers)
+        else:
+            values = tuple(float(x) for x in np.linspace(numbers[0].offset(v), numbers[1].offset(v), count))
+        axes.append(Axis(target, values))
+    draws = []
+    for (target, law, a, b), item in zip(vary_items, varies):
+        option = '--vary'
+        base.spec(option, target)
+        v = base.entry(option, target) if a.relative or b.relative else math.nan
+        draw = Draw(target, law, a.offset(v), b.scale(v) if law == 'normal' else b.offset(v))
+        _check_draw(f'--vary {item}', draw)
+        draws.append(draw)
+    for t in targets:   # an index out of range is refused even without %
+        if t.index is not None:
+            base.entry('--grid' if t in [g[0] for g in grid_items] else '--vary', t)
+    rng = np.random.default_rng(seed)
+    drawn = [d.sample(rng, n) for d in draws] if draws else []
+    runs = []
+    for point in itertools.product(*(range(len(a.values)) for a in axes)):
+        for k in range(n or 1):
+            values = tuple(a.values[i] for a, i in zip(axes, point)) + tuple(float(col[k]) for col in drawn)
+            overrides = run_overrides(base, fixed, targets, values)
+            runs.append(RunSpec(len(runs), point, k if draws else -1, values, overrides))
+    check_runs(base, runs, labels)
+    return Plan(scn.name, fixed, tuple(axes), tuple(draws), n or 0, seed, tuple(runs), base.tracked, base.state_names)
+
+
+def _check_draw(option: str, d: Draw) -> None:
+    if d.law == 'normal' and not d.b >= 0:
+        msg = f'{option}: the standard deviation must be >= 0, not {d.b:g}'
+        raise SpecError(msg)
+    if d.law != 'normal' and not d.b >= d.a:
+        msg = f'{option}: HI ({d.b:g}) must not be below LO ({d.a:g})'
+        raise SpecError(msg)
+    if d.law == 'loguniform' and not d.a > 0:
+        msg = f'{option}: loguniform needs LO > 0, not {d.a:g}'
+        raise SpecError(msg)
+
+
+def run_overrides(base: Baseline, fixed: Overrides, targets: Sequence[Target], values: Sequence[float]) -> Overrides:
+    """The overrides of one run: the fixed ones, each target's value (an entry put into the
+    scenario's vector, a whole vector as a list)."""
+    out: Overrides = {node: dict(v) for node, v in fixed.items()}
+    for target, value in zip(targets, values):
+        node = out.setdefault(target.node, {})
+        if target.index is None:
+            node[target.name] = float(value)
+        else:
+            vector = list(node.get(target.name) or base.value(target))
+            vector[target.index] = float(value)
+            node[target.name] = [float(v) for v in vector]
+    return out
+
+
+def check_runs(base: Baseline, runs: Sequence[RunSpec], labels: Sequence[str]) -> None:
+    """Refuse the sweep at the first run a schema refuses, naming it, its values and why."""
+    bad = []
+    for run in runs:
+        reasons = base.problems(run.overrides)
+        if reasons:
+            bad.append((run, reasons))
+    if bad:
+        run, reasons = bad[0]
+        shown = ', '.join(f'{label}={v:.6g}' for label, v in zip(labels, run.values))
+        more = f' (and {len(bad) - 1} more of the {len(runs)} runs)' if len(bad) > 1 else ''
+        msg = f'run {run.index} ({shown or "the fixed --set values"}) is refused: {"; ".join(reasons)}{more}'
+        raise SpecError(msg)
+
+
+def value_text(value: Any) -> str:
+    """``value`` as YAML reads it back exactly: floats at full precision (``repr``, with the
+    ``.0`` YAML 1.1 needs to read ``1e-05`` as a float), lists in flow style."""
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return '.nan' if math.isnan(value) else ('.inf' if value > 0 else '-.inf')
+        text = repr(value)
+        if 'e' in text and '.' not in text:
+            mantissa, _, exponent = text.partition('e')
+            text = f'{mantissa}.0e{exponent if exponent[0] in "+-" else "+" + exponent}'
+        return text
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(value_text(v) for v in value) + ']'
+    return yaml.safe_dump(value, default_flow_style=True, width=math.inf).strip().removesuffix('...').strip()
+
+
+def set_arguments(overrides: Mapping[str, Mapping[str, Any]]) -> str:
+    """``--set NODE:PARAM=VALUE ...`` for ``overrides``, shell-quoted, every value at full precision."""
+    words = []
+    for node, values in overrides.items():
+        for name, value in values.items():
+            words += ['--set', f'{node}:{name}={value_text(value)}']
+    return shlex.join(words)
+
+
+def parse_set_arguments(text: str) -> Overrides:
+    """The overrides of a row's ``set`` column (the inverse of :func:`set_arguments`)."""
+    words = shlex.split(text)
+    if words[::2] != ['--set'] * (len(words) // 2) or len(words) % 2:
+        msg = f'not a list of --set NODE:PARAM=VALUE: {text!r}'
+        raise SpecError(msg)
+    return overrides_mod.parse(words[1::2])
