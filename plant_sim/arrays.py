@@ -13,7 +13,8 @@ of ``B`` runs stepped together (``hosm sweep``). The convention:
 Arithmetic (``+ - * / **``, comparisons, ``abs``) and numpy's ufuncs already mean the same
 for both. A Python ``if`` on a per-run value, ``min``/``max``, ``math`` functions and building
 a vector from its entries do not: the functions here do, at the cost of one type check on
-the single-run path (which stays on Python floats and takes the fast branch).
+the single-run path (which stays on Python floats and takes the fast branch: a float is
+recognised first, by its class).
 """
 
 from __future__ import annotations
@@ -34,16 +35,16 @@ def is_batch(value: Value) -> bool:
 
 def where(condition: Value, a: Value, b: Value) -> Value:
     """``a if condition else b`` per run (both branches are evaluated in a batch)."""
-    if is_batch(condition):
-        return np.where(condition, a, b)
-    return a if condition else b
+    if condition.__class__ is bool or not is_batch(condition):
+        return a if condition else b
+    return np.where(condition, a, b)
 
 
 def sign(x: Value) -> Value:
     """-1, 0 or +1 (NaN for NaN), like :func:`numpy.sign`; a float for a float."""
-    if is_batch(x):
-        return np.sign(x)
-    return 1.0 if x > 0 else -1.0 if x < 0 else x * 0.0
+    if x.__class__ is float or not is_batch(x):
+        return 1.0 if x > 0 else -1.0 if x < 0 else x * 0.0
+    return np.sign(x)
 
 
 def clip(x: Value, lower: Value, upper: Value) -> Value:
@@ -69,9 +70,9 @@ def minimum(a: Value, b: Value) -> Value:
 
 def isfinite(x: Value) -> Value:
     """Whether ``x`` is finite, per run (a bool for a float)."""
-    if is_batch(x):
-        return np.isfinite(x)
-    return math.isfinite(x)
+    if x.__class__ is float or not is_batch(x):
+        return math.isfinite(x)
+    return np.isfinite(x)
 
 
 def spow(x: Value, p: float) -> Value:
