@@ -79,7 +79,9 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import NDArray
 
+from plant_sim.arrays import Value, clip, is_batch, maximum, stack
 from plant_sim.model import FloatArray, Model, ModelError
 from plant_sim.schema import Constraint, param
 
@@ -208,6 +210,10 @@ class AntilockBrake(Model):
     ``distance`` (m). Input ``brake_torque`` demand (N m) in ``[0, Tmax/Kb]``. Disturbance
     ``road``: index into :data:`ROAD_NAMES`. Outputs ``slip``, ``speed`` (m/s), ``wheel_speed``
     (``x2 Rw``, m/s), ``brake_torque`` (N m), ``distance`` (m).
+
+    A batch of runs (:mod:`plant_sim.arrays`): the numeric parameters may be ``(B,)`` arrays
+    (:func:`plant_sim.batch.stack_params`), each run may be on its own road, and
+    :meth:`stopped` says which runs have stopped.
     """
 
     name = 'abs'
@@ -240,28 +246,47 @@ class AntilockBrake(Model):
             raise ModelError(msg)
         return curve
 
+    def _friction(self, level: Value, lam: Value) -> Value:
+        """``mu(lam)`` on the road of index ``level``, per run (a batch's runs may be on different roads)."""
+        if not is_batch(level):
+            curve = self._curve(level)
+            return curve.curve(lam) if is_batch(lam) else curve(lam)
+        first = level[0]
+        if np.all(level == first):
+            return self._curve(first).curve(lam)
+        mu = np.empty(np.shape(lam))
+        known = np.zeros(level.shape, dtype=bool)
+        for index, curve in self._curves.items():
+            runs = level == index
+            if runs.any():
+                mu[runs] = curve.curve(lam[runs])
+                known |= runs
+        if not known.all():
+            self._curve(level[~known][0])   # refuses it by name
+        return mu
+
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
         x1, x2, x3 = x[0], x[1], x[2]
-        mu = self._curve(d[0])((x2 - x1) / max(x1, self._x1_guard))
+        mu = self._friction(d[0], (x2 - x1) / maximum(x1, self._x1_guard))
         v = self._rw * x1
-        grip = min(1.0, max(-1.0, x2 * self._lock))
-        return np.array([
+        grip = clip(x2 * self._lock, -1.0, 1.0)
+        return stack(
             self._mass_force * mu - self._drag * v * abs(v),
             -self._road_torque * mu - self._bearing * x2 - self._brake * x3 * grip,
             (self._gain * u[0] - x3) / self._tau,
             v,
-        ])
+        )
 
     def h(self, x: FloatArray) -> FloatArray:
         x1 = x[0]
-        return np.array([(x[1] - x1) / max(x1, self._x1_guard), self._rw * x1, self._rw * x[1], x[2], x[3]])
+        return stack((x[1] - x1) / maximum(x1, self._x1_guard), self._rw * x1, self._rw * x[1], x[2], x[3])
 
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
-        return np.array([0.0]), np.array([self.params.max_brake_torque / self.params.brake_gain])
+        return np.array([0.0]), stack(self.params.max_brake_torque / self.params.brake_gain)
 
     def initial_state(self) -> FloatArray:
         w = self.params.initial_speed / self._rw
-        return np.array([w, w, 0.0, 0.0])
+        return stack(w, w, 0.0, 0.0)
 
     def road_at(self, disturbance: FloatArray | None) -> str:
         """Name of the road that ``disturbance`` selects (default: dry asphalt)."""
@@ -300,6 +325,11 @@ class AntilockBrake(Model):
                 problems.append(f'{name} = {setpoint[name]:g} m/s cannot be held: the quarter vehicle has no drive '
                                 f'torque, drag and the brake only slow it down')
         return problems
+
+    def stopped(self, x: FloatArray) -> bool | NDArray[np.bool_]:
+        """Whether the vehicle is below ``stop_speed``, per run (:meth:`stop_reason` says so for one run)."""
+        below = self._rw * x[0] < self.params.stop_speed
+        return below if is_batch(below) else bool(below)
 
     def stop_reason(self, x: FloatArray) -> str | None:
         v = self._rw * x[0]

@@ -31,6 +31,10 @@ cm^2.5/s (§7.6.2, §7.6.6), cm, s and cm^3/s. The disturbances ``leak1``, ``lea
 outlet of tank 1 / tank 2 (0 closed, 1 fully open; clipped to [0, 1]), which drains
 ``leak * k3 sqrt(h)``. See its docstring for the pumps, the pump lag, the sensors and the overflow.
 
+Both models serve one run and a batch of runs (:mod:`plant_sim.arrays`): numeric parameters
+may be ``(B,)`` arrays (:func:`plant_sim.batch.stack_params`), states ``(n, B)``; the rig's
+choices (``input_units``, ``pump_curve``, ``pump_lag``) are shared by the runs of a batch.
+
 Sampling (measured with the numerical Jacobian of ``f``): both plants are slow except where a
 square root has an infinite slope, at ``h1 = h2`` (the pipe) and ``h = 0``.
 
@@ -60,6 +64,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from plant_sim.arrays import Value, clip, is_batch, maximum, minimum, stack, where
+from plant_sim.batch import column, sin, sqrt
 from plant_sim.model import FloatArray, Model
 from plant_sim.schema import Constraint, param
 
@@ -75,8 +81,10 @@ PUMP2_TABLE_LPM = (2.4, 3.2, 3.8, 4.4, 4.75, 5.2, 5.6, 6.2, 6.5, 6.8, 7.1, 7.45,
 LPM_TO_CM3S = 1000.0 / 60.0
 
 
-def _sq(d: float) -> float:
-    """``sign(d) sqrt(|d|)`` (eq. 7.19)."""
+def _sq(d: Value) -> Value:
+    """``sign(d) sqrt(|d|)`` (eq. 7.19), per run."""
+    if is_batch(d):
+        return np.sign(d) * np.sqrt(np.abs(d))
     return math.sqrt(d) if d >= 0.0 else -math.sqrt(-d)
 
 
@@ -333,22 +341,22 @@ class TanksBenchmark(_TwinTanks):
         self._height = math.inf
         self._level_unit = self._flow_unit = ''
 
-    def capacities(self, h1: float, h2: float) -> tuple[float, float]:
+    def capacities(self, h1: Value, h2: Value) -> tuple[Value, Value]:
         """``(C1(h1), C2(h2))``, the cross-section areas at the levels."""
-        return self._c1 + self._a1 * math.sin(self._w1 * h1), self._c2 + self._a2 * math.sin(self._w2 * h2)
+        return self._c1 + self._a1 * sin(self._w1 * h1), self._c2 + self._a2 * sin(self._w2 * h2)
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
-        h1, h2 = max(x[0], 0.0), max(x[1], 0.0)
-        q1, q2 = min(max(u[0], 0.0), self._qmax), min(max(u[1], 0.0), self._qmax)
+        h1, h2 = maximum(x[0], 0.0), maximum(x[1], 0.0)
+        q1, q2 = clip(u[0], 0.0, self._qmax), clip(u[1], 0.0, self._qmax)
         pipe = self._k1 * _sq(h1 - h2)
         c1, c2 = self.capacities(h1, h2)
-        return np.array([(q1 - pipe) / c1, (q2 + pipe - self._k2 * math.sqrt(h2)) / c2])
+        return stack((q1 - pipe) / c1, (q2 + pipe - self._k2 * sqrt(h2)) / c2)
 
     def h(self, x: FloatArray) -> FloatArray:
         return np.maximum(x[:2], 0.0)
 
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
-        return np.zeros(2), np.full(2, self._qmax)
+        return np.zeros(2), stack(self._qmax, self._qmax)
 
     def initial_state(self) -> FloatArray:
         return np.zeros(2)
@@ -364,32 +372,58 @@ class TanksBenchmark(_TwinTanks):
 
 
 class _Pump:
-    """One pump of the rig: the digit sent to the D/A for an input, and the flow for a digit."""
+    """One pump of the rig: the digit sent to the D/A for an input, and the flow for a digit.
 
-    def __init__(self, gain: float, deadzone: int, table_lpm: tuple[float, ...], curve: str, flow_input: bool):
+    Per run in a batch: ``gain`` and ``deadzone`` may be ``(B,)`` arrays (then the tables are
+    ``(L, B)``), inputs and commands are ``(B,)``; the commands of a batch are whole numbers
+    held as floats.
+    """
+
+    def __init__(self, gain: Value, deadzone: Value, table_lpm: tuple[float, ...], curve: str, flow_input: bool):
         self.gain, self.deadzone, self.linear, self.flow_input = gain, deadzone, curve == 'linear', flow_input
         measured = [LPM_TO_CM3S * q for q in table_lpm]
-        flows = [min(gain * deadzone, measured[0]), *measured]
+        flows = [minimum(gain * deadzone, measured[0]), *measured]
         top = flows[-1] + (flows[-1] - flows[-2]) * (DIGITS_MAX - PUMP_TABLE_DIGITS[-1]) / (
             PUMP_TABLE_DIGITS[-1] - PUMP_TABLE_DIGITS[-2])
-        self.table_digits = np.array([deadzone, *PUMP_TABLE_DIGITS, DIGITS_MAX], dtype=float)
-        self.table_flows = np.array([*flows, top])
+        self.table_digits = stack(deadzone, *PUMP_TABLE_DIGITS, DIGITS_MAX)
+        self.table_flows = stack(*flows, top)
         # the rig software's inverse of the table: from (0 flow, 0 digits) through the table
-        self.inverse_flows = np.concatenate(([0.0], self.table_flows))
-        self.inverse_digits = np.concatenate(([0.0], self.table_digits))
+        self.inverse_flows = stack(0.0, *self.table_flows)
+        self.inverse_digits = stack(0.0, *self.table_digits)
         self.flow_max = self.flow(DIGITS_MAX)
 
-    def digit(self, u: float) -> int:
+    def digit(self, u: Value) -> Value:
         """The integer command (0..255) for input ``u`` (a flow request, or a command in digits)."""
         if self.flow_input:
-            u = u / self.gain if self.linear else float(np.interp(u, self.inverse_flows, self.inverse_digits))
+            u = u / self.gain if self.linear else _interp(u, self.inverse_flows, self.inverse_digits)
+        if is_batch(u):
+            return np.clip(np.floor(u + 0.5), 0.0, DIGITS_MAX)
         return min(max(math.floor(u + 0.5), 0), DIGITS_MAX)
 
-    def flow(self, digit: int) -> float:
+    def flow(self, digit: Value) -> Value:
         """The pump's flow (cm^3/s) for an integer command."""
-        if digit <= self.deadzone:
-            return 0.0
-        return self.gain * digit if self.linear else float(np.interp(digit, self.table_digits, self.table_flows))
+        flow = self.gain * digit if self.linear else _interp(digit, self.table_digits, self.table_flows)
+        return where(digit <= self.deadzone, 0.0, flow)
+
+
+def _interp(x: Value, xp: FloatArray, fp: FloatArray) -> Value:
+    """``numpy.interp`` per run: ``xp``, ``fp`` of shape ``(L,)`` shared or ``(L, B)`` per run.
+
+    Per-run tables use numpy's own formula, ``fp[j] + slope (x - xp[j])`` (ends held), so that
+    a run gives what ``numpy.interp`` gives it alone.
+    """
+    if xp.ndim == 1 and fp.ndim == 1:
+        return np.interp(x, xp, fp) if is_batch(x) else float(np.interp(x, xp, fp))
+    size, runs = xp.shape[0], max(np.shape(x)[-1:] + xp.shape[1:] + fp.shape[1:])
+    xp, fp = np.broadcast_to(xp.reshape(size, -1), (size, runs)), np.broadcast_to(fp.reshape(size, -1), (size, runs))
+    x = np.broadcast_to(x, (runs,))
+    cols = np.arange(runs)
+    j = np.clip(np.sum(xp <= x, axis=0) - 1, 0, size - 2)
+    x0, f0 = xp[j, cols], fp[j, cols]
+    with np.errstate(all='ignore'):
+        slope = (fp[j + 1, cols] - f0) / (xp[j + 1, cols] - x0)
+        inside = slope * (x - x0) + f0
+    return np.where(x < xp[0], fp[0], np.where(x >= xp[-1], fp[-1], inside))
 
 
 class TanksRig(_TwinTanks):
@@ -452,10 +486,10 @@ class TanksRig(_TwinTanks):
         self._lag = p.pump_lag
         self._wn2, self._zwn2 = p.pump_natural_frequency ** 2, 2.0 * p.pump_damping * p.pump_natural_frequency
         self._k1, self._k2, self._k3, self._area, self._height = p.k1, p.k2, p.k3, p.area, p.height
-        self._sensor = np.array([p.sensor1_gain, p.sensor2_gain])
+        self._sensor = stack(p.sensor1_gain, p.sensor2_gain)
         self._level_unit, self._flow_unit = ' cm', ' cm^3/s'
         upper = [pump.flow_max for pump in self._pumps] if flow_input else [DIGITS_MAX, DIGITS_MAX]
-        self._limits = np.zeros(2), np.array(upper, dtype=float)
+        self._limits = np.zeros(2), stack(*upper)
 
     def pump_flows(self, u: FloatArray) -> tuple[tuple[int, int], tuple[float, float]]:
         """The commands sent (digits) and the static pump flows (cm^3/s) for the input ``u``."""
@@ -466,26 +500,24 @@ class TanksRig(_TwinTanks):
         pump1, pump2 = self._pumps
         qs1, qs2 = pump1.flow(pump1.digit(u[0])), pump2.flow(pump2.digit(u[1]))
         if self._lag:
-            q1, q2 = max(x[2], 0.0), max(x[4], 0.0)
+            q1, q2 = maximum(x[2], 0.0), maximum(x[4], 0.0)
         else:
             q1, q2 = qs1, qs2
-        leak1, leak2 = min(max(d[0], 0.0), 1.0), min(max(d[1], 0.0), 1.0)
-        h1, h2 = max(x[0], 0.0), max(x[1], 0.0)
+        leak1, leak2 = clip(d[0], 0.0, 1.0), clip(d[1], 0.0, 1.0)
+        h1, h2 = maximum(x[0], 0.0), maximum(x[1], 0.0)
         pipe = self._k1 * _sq(h1 - h2)
-        dh1 = (q1 - pipe - leak1 * self._k3 * math.sqrt(h1)) / self._area
-        dh2 = (q2 + pipe - (self._k2 + leak2 * self._k3) * math.sqrt(h2)) / self._area
-        if x[0] >= self._height and dh1 > 0.0:
-            dh1 = 0.0
-        if x[1] >= self._height and dh2 > 0.0:
-            dh2 = 0.0
+        dh1 = (q1 - pipe - leak1 * self._k3 * sqrt(h1)) / self._area
+        dh2 = (q2 + pipe - (self._k2 + leak2 * self._k3) * sqrt(h2)) / self._area
+        dh1 = where((x[0] >= self._height) & (dh1 > 0.0), 0.0, dh1)   # the overflow
+        dh2 = where((x[1] >= self._height) & (dh2 > 0.0), 0.0, dh2)
         if not self._lag:
-            return np.array([dh1, dh2])
+            return stack(dh1, dh2)
         wn2, zwn2 = self._wn2, self._zwn2
-        return np.array([dh1, dh2, x[3], wn2 * (qs1 - x[2]) - zwn2 * x[3], x[5], wn2 * (qs2 - x[4]) - zwn2 * x[5]])
+        return stack(dh1, dh2, x[3], wn2 * (qs1 - x[2]) - zwn2 * x[3], x[5], wn2 * (qs2 - x[4]) - zwn2 * x[5])
 
     def h(self, x: FloatArray) -> FloatArray:
         levels = np.clip(x[:2], 0.0, self._height)
-        return np.concatenate((levels, self._sensor * levels))
+        return np.concatenate((levels, column(self._sensor, levels) * levels))
 
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
         return self._limits[0].copy(), self._limits[1].copy()

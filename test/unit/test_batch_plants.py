@@ -12,8 +12,11 @@ import numpy as np
 import pytest
 
 from plant_sim import DCMotor, ModelError, MotorParams, PhysicalMotor, Simulation, SimulationSettings
+from plant_sim.abs import ROAD_NAMES, AbsParams, AntilockBrake
 from plant_sim.batch import batch_size, pick_params, stack_params
+from plant_sim.disturbance import DisturbanceSchedule
 from plant_sim.motor import PhysicalMotorParams
+from plant_sim.tanks import BenchmarkTanksParams, RigTanksParams, TanksBenchmark, TanksRig
 
 RUNS = 5
 STEPS = 200
@@ -33,7 +36,6 @@ def assert_batch_equals_single_runs(model_type, items, settings, x0s, inputs, di
     """
     batch = Simulation(model_type(stack_params(items)), settings, x0s, runs=len(items))
     singles = [Simulation(model_type(p), settings, x0s[:, i]) for i, p in enumerate(items)]
-    scale = np.abs(x0s).max() + 1.0
     for k in range(inputs.shape[0]):
         batch.step(inputs[k], disturbances[k])
         for i, single in enumerate(singles):
@@ -42,8 +44,10 @@ def assert_batch_equals_single_runs(model_type, items, settings, x0s, inputs, di
         y = np.stack([s.measure() for s in singles], axis=1)
         u = np.stack([s.u for s in singles], axis=1)
         assert batch.x.shape == x.shape and batch.measure().shape == y.shape and batch.u.shape == u.shape
-        np.testing.assert_allclose(batch.x, x, rtol=rtol, atol=rtol * scale, err_msg=f'x at step {k}')
-        np.testing.assert_allclose(batch.measure(), y, rtol=rtol, atol=rtol * scale, err_msg=f'y at step {k}')
+        # relative to each signal's largest magnitude over the runs (a level crossing 0 has no scale of its own)
+        np.testing.assert_allclose(batch.x, x, rtol=rtol, atol=rtol * np.abs(x).max(), err_msg=f'x at step {k}')
+        np.testing.assert_allclose(batch.measure(), y, rtol=rtol, atol=rtol * np.abs(y).max(),
+                                   err_msg=f'y at step {k}')
         np.testing.assert_array_equal(batch.u, u)
     return batch
 
@@ -241,8 +245,6 @@ def _rig_disturbances(leak1: float, times1: tuple, values1: tuple, leak2: float 
 
 @pytest.mark.parametrize('shared_times', [True, False])
 def test_batch_schedule_equals_each_runs_schedule(shared_times):
-    from plant_sim.disturbance import DisturbanceSchedule
-    from plant_sim.tanks import TanksRig
     rng = np.random.default_rng(6)
     runs = []
     for i in range(RUNS):
@@ -258,8 +260,6 @@ def test_batch_schedule_equals_each_runs_schedule(shared_times):
 
 
 def test_batch_schedule_of_levels_and_of_constants():
-    from plant_sim.abs import ROAD_NAMES, AntilockBrake
-    from plant_sim.disturbance import DisturbanceSchedule
     runs = [{'road': 'dry_asphalt', 'road_times': (0.5,), 'road_values': ('ice',)},
             {'road': 'snow', 'road_times': (), 'road_values': ()}]
     schedule = DisturbanceSchedule(AntilockBrake, runs)
@@ -270,3 +270,113 @@ def test_batch_schedule_of_levels_and_of_constants():
     assert DisturbanceSchedule(DCMotor, [{'load_torque': 1.0, 'load_torque_times': (),
                                           'load_torque_values': ()}] * 2).at(0.0).shape == (1, 2)
     assert DisturbanceSchedule(AntilockBrake, runs[0]).at(0.6).shape == (1,)
+
+
+# --- the tanks ------------------------------------------------------------------------------
+
+
+def test_benchmark_tanks_batch_equals_single_runs():
+    rng = np.random.default_rng(7)
+    fields = {'k1': 0.3, 'k2': 0.3, 'capacity1': 0.2, 'capacity1_amplitude': 0.5, 'capacity1_frequency': 0.5,
+              'capacity2': 0.2, 'capacity2_amplitude': 0.5, 'capacity2_frequency': 0.5, 'flow_max': 0.5}
+    items = varied(BenchmarkTanksParams(), rng, fields)
+    x0s = np.stack([rng.uniform(0.0, 2.0, RUNS), rng.uniform(0.0, 2.0, RUNS)])
+    x0s[:, 0] = [1.0, 1.0]                                    # equal levels: the pipe's square root at 0
+    x0s[:, 1] = [0.0, 0.0]                                    # empty tanks
+    inputs = rng.uniform(-1.0, 12.0, (STEPS, 2, RUNS))
+    assert_batch_equals_single_runs(TanksBenchmark, items, SimulationSettings(dt=1e-2, substeps=1), x0s, inputs,
+                                    np.zeros((STEPS, 0, RUNS)))
+
+
+@pytest.mark.parametrize(('input_units', 'pump_curve', 'pump_lag'), [
+    ('flow', 'linear', False), ('flow', 'table', False), ('flow', 'table', True), ('digits', 'table', False),
+    ('digits', 'linear', True)])
+def test_rig_tanks_batch_equals_single_runs(input_units, pump_curve, pump_lag):
+    rng = np.random.default_rng(8)
+    base = RigTanksParams(input_units=input_units, pump_curve=pump_curve, pump_lag=pump_lag)
+    fields = {'area': 0.3, 'k1': 0.3, 'k2': 0.3, 'k3': 0.3, 'height': 0.1, 'pump1_gain': 0.3, 'pump2_gain': 0.3,
+              'pump_natural_frequency': 0.5, 'pump_damping': 0.5, 'sensor1_gain': 0.1}
+    items = [dataclasses.replace(p, pump1_deadzone=int(rng.integers(0, 40)), pump2_deadzone=int(rng.integers(0, 40)))
+             for p in varied(base, rng, fields)]
+    model = TanksRig(base)
+    n = len(model.state_names)
+    x0s = np.zeros((n, RUNS))
+    x0s[:2] = rng.uniform(0.0, 14.0, (2, RUNS))               # some at or above the overflow
+    x0s[:2, 0] = 5.0                                           # equal levels
+    top = 260.0 if input_units == 'digits' else 250.0
+    inputs = np.repeat(rng.uniform(-5.0, top, (STEPS // 10, 2, RUNS)), 10, axis=0)
+    inputs[:20, :, 1] = rng.uniform(0.0, 40.0, (20, 2))        # around the dead zones
+    leaks = np.repeat(rng.uniform(-0.2, 1.2, (STEPS // 50, 2, RUNS)), 50, axis=0)
+    assert_batch_equals_single_runs(TanksRig, items, SimulationSettings(dt=1e-2, substeps=1), x0s, inputs, leaks)
+
+
+def test_rig_pump_batch_equals_each_pump_alone():
+    rng = np.random.default_rng(9)
+    items = [RigTanksParams(pump_curve='table', pump1_gain=g, pump1_deadzone=int(z))
+             for g, z in zip(rng.uniform(0.5, 1.2, 40), rng.integers(0, 40, 40))]
+    batch = TanksRig(stack_params(items))._pumps[0]
+    singles = [TanksRig(p)._pumps[0] for p in items]
+    requests = np.concatenate((rng.uniform(-10.0, 260.0, 30), [0.0, 1e-9, 150.0, 1e3, *batch.table_flows[:6, 0]]))
+    for request in requests:
+        digits = batch.digit(np.full(40, request))
+        np.testing.assert_array_equal(digits, [s.digit(request) for s in singles])
+        np.testing.assert_array_equal(batch.flow(digits), [s.flow(int(d)) for s, d in zip(singles, digits)])
+    np.testing.assert_array_equal(batch.flow_max, [s.flow_max for s in singles])
+
+
+def test_tanks_single_run_keeps_python_floats_and_the_old_formula():
+    model = TanksBenchmark()
+    x, u = np.array([1.3, 0.7]), np.array([2.0, 0.5])
+    h1, h2 = 1.3, 0.7
+    pipe = 2.0 * np.sqrt(h1 - h2)
+    c1, c2 = 4.0 + 0.8 * np.sin(h1), 1.0 + 0.2 * np.sin(h2)
+    np.testing.assert_allclose(model.f(0.0, x, u, np.zeros(0)), [(2.0 - pipe) / c1, (0.5 + pipe - np.sqrt(h2)) / c2],
+                               rtol=1e-15)
+    digits, flows = TanksRig().pump_flows(np.array([100.0, 20.0]))
+    assert all(type(v) is int for v in digits) and all(type(v) is float for v in flows)
+
+
+# --- the ABS --------------------------------------------------------------------------------
+
+
+def test_abs_batch_on_different_roads_equals_single_runs():
+    rng = np.random.default_rng(10)
+    fields = {'vehicle_mass': 0.2, 'wheel_load': 0.1, 'wheel_radius': 0.1, 'wheel_inertia': 0.3,
+              'bearing_friction': 0.5, 'drag_coefficient': 0.5, 'brake_time_constant': 0.5, 'brake_gain': 0.2,
+              'max_brake_torque': 0.3, 'initial_speed': 0.5, 'lock_speed': 0.5}
+    items = varied(AbsParams(), rng, fields)
+    x0s = AntilockBrake(stack_params(items)).initial_state()
+    assert x0s.shape == (4, RUNS)
+    x0s[1, 2] = 0.4                                            # a wheel nearly locked
+    x0s[:2, 3] = [0.2, 0.1]                                    # below the slip guard speed
+    inputs = np.repeat(rng.uniform(-100.0, 2500.0, (STEPS // 25, 1, RUNS)), 25, axis=0)
+    roads = np.repeat(rng.integers(0, len(ROAD_NAMES), (4, 1, RUNS)).astype(float), STEPS // 4, axis=0)
+    roads[:, :, 4] = ROAD_NAMES.index('seed')
+    batch = assert_batch_equals_single_runs(AntilockBrake, items, SimulationSettings(dt=1e-4, substeps=4), x0s,
+                                            inputs, roads)
+    stopped = batch.model.stopped(batch.x)
+    assert stopped.dtype == bool and stopped.tolist() == [False, False, False, True, False]
+    single = AntilockBrake(items[3])
+    assert single.stopped(batch.x[:, 3]) is True and single.stop_reason(batch.x[:, 3]).startswith('vehicle stopped')
+
+
+def test_abs_batch_on_one_road_and_a_bad_road_index():
+    model = AntilockBrake()
+    x = np.repeat(model.initial_state()[:, None], 3, axis=1)
+    x[1] *= [1.0, 0.9, 0.5]
+    u = np.zeros((1, 3))
+    one_road = model.f(0.0, x, u, np.full((1, 3), 3.0))
+    for i in range(3):
+        np.testing.assert_allclose(one_road[:, i], model.f(0.0, x[:, i], u[:, i], np.array([3.0])), rtol=1e-14)
+    with pytest.raises(ModelError, match='road index 7.0 is not one of'):
+        model.f(0.0, x, u, np.array([[0.0, 7.0, 1.0]]))
+    assert model.stopped(model.initial_state()) is False
+
+
+def test_nan_in_one_tank_run_stays_in_that_run():
+    sim = Simulation(TanksRig(), SimulationSettings(dt=1e-2), runs=3)
+    sim.x[:, :] = 5.0
+    sim.x[0, 1] = np.nan
+    for _ in range(20):
+        sim.step([50.0, 50.0], [0.5, 0.5])
+    assert np.isnan(sim.x[0, 1]) and np.all(np.isfinite(sim.x[:, [0, 2]]))
