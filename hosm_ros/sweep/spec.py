@@ -419,15 +419,16 @@ def plan(scn: scenario_mod.Scenario, grids: Sequence[str] = (), varies: Sequence
     if repeated:
         msg = f'{", ".join(repeated)} is given more than once (one --grid or --vary per parameter)'
         raise SpecError(msg)
-    names: Overrides = {}
-    for node, values in fixed.items():
-        names.setdefault(node, {}).update(values)
-    for t in targets:
-        names.setdefault(t.node, {})[t.name] = None
     try:
-        overrides_mod.check(scn, names, recording=False)
+        overrides_mod.check(scn, fixed, recording=False)
     except overrides_mod.OverrideError as exc:
         raise SpecError(str(exc)) from None
+    options = ['--grid'] * len(grid_items) + ['--vary'] * len(vary_items)
+    for option, t in zip(options, targets):
+        try:
+            overrides_mod.check(scn, {**fixed, t.node: {**fixed.get(t.node, {}), t.name: None}}, recording=False)
+        except overrides_mod.OverrideError as exc:
+            raise SpecError(option + str(exc).removeprefix('--set')) from None
     base = Baseline(offline.with_overrides(scn, fixed))
     axes = []
     for (target, numbers, count), item in zip(grid_items, grids):
@@ -447,9 +448,9 @@ def plan(scn: scenario_mod.Scenario, grids: Sequence[str] = (), varies: Sequence
         draw = Draw(target, law, a.offset(v), b.scale(v) if law == 'normal' else b.offset(v))
         _check_draw(f'--vary {item}', draw)
         draws.append(draw)
-    for t in targets:   # an index out of range is refused even without %
+    for option, t in zip(options, targets):   # an index out of range is refused even without %
         if t.index is not None:
-            base.entry('--grid' if t in [g[0] for g in grid_items] else '--vary', t)
+            base.entry(option, t)
     rng = np.random.default_rng(seed)
     drawn = [d.sample(rng, n) for d in draws] if draws else []
     runs = []

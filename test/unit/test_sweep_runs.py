@@ -1,0 +1,99 @@
+"""hosm sweep's runs: the table against the runs done one by one, a row alone, the seed, Dask."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hosm_ros import offline
+from hosm_ros.bag.metrics import settling_time
+from hosm_ros.sweep import figures_of_merit, runner, spec, table
+
+#: Long enough for lam = 0.6 to settle the first step (about 0.52 s), too short for lam = 0.25 (0.74 s).
+DURATION = 0.65
+
+
+@pytest.fixture(scope='module')
+def grid():
+    scn = offline.load('motor_position')
+    plan = spec.plan(scn, ['controller:lam=0.25,0.6', 'controller:k=0.3,0.8'], duration=DURATION)
+    rows = runner.run(plan, 'motor_position', chunk=3, workers=1)
+    return plan, rows
+
+
+def test_a_small_sweeps_table_equals_its_runs_done_one_by_one(grid):
+    plan, rows = grid
+    assert [r['run'] for r in rows] == [0, 1, 2, 3]
+    flags = []
+    for row, run_spec in zip(rows, plan.runs):
+        run = offline.simulate('motor_position', overrides=run_spec.overrides)
+        dt = float(run.t[1] - run.t[0])
+        e = run.output('theta') - run.reference[:, 0]
+        assert len(run.t) == row['steps'] == round(DURATION / dt)
+        assert row['theta.iae'] == pytest.approx(float(np.sum(np.abs(e)) * dt), rel=1e-12)
+        assert row['theta.ise'] == pytest.approx(float(np.sum(e * e) * dt), rel=1e-12)
+        r = float(run.reference[0, 0])
+        settle = settling_time(run.t, run.output('theta'), float(run.output('theta')[0]), r)
+        assert row['theta.settling_time'] == settle or (math.isnan(settle) and math.isnan(row['theta.settling_time']))
+        settled = np.abs(e) <= 0.02 * abs(r - run.output('theta')[0])
+        # converged, independently: every sample from some k on within the band, and |s| there small
+        k = next((i for i in range(len(e)) if settled[i:].all()), None)
+        expected = k is not None and float(np.max(np.abs(run.s[k:, 0]))) <= 0.1 * float(np.max(np.abs(run.s[:, 0])))
+        assert row['converged'] is row['theta.converged'] is expected
+        assert row['end_reason'] == 'duration'
+        flags.append(expected)
+    assert flags == [False, False, True, True]   # lam = 0.25 has not settled by 0.65 s, lam = 0.6 has
+
+
+def test_a_row_alone_from_its_set_gives_the_rows_figures(grid):
+    plan, rows = grid
+    row = rows[2]
+    overrides = spec.parse_set_arguments(row['set'])
+    assert overrides == {'motor_plant': {'duration': DURATION}, 'controller': {'lam': 0.6, 'k': 0.3}}
+    run = offline.simulate('motor_position', overrides=overrides)
+    base = spec.Baseline(offline.load('motor_position', overrides=plan.fixed))
+    again = figures_of_merit.run_figures(run, base.tracked, base.dt, base.input_limits(overrides), base.state_names,
+                                         round(DURATION / base.dt))
+    assert {k: repr(v) for k, v in again.items()} == {k: repr(v) for k, v in row.items() if k not in ('run', 'set')}
+
+
+def test_the_table_has_the_parameters_of_every_run_and_reads_back(grid, tmp_path):
+    plan, rows = grid
+    for suffix in ('.parquet', '.csv'):
+        path = table.write(table.to_arrow(plan, rows), tmp_path / f'sweep{suffix}')
+        back = table.read(path).to_pydict()
+        assert back['controller:lam'] == [0.25, 0.25, 0.6, 0.6] and back['controller:k'] == [0.3, 0.8, 0.3, 0.8]
+        assert back['converged'] == [r['converged'] for r in rows]
+        assert back['theta.iae'] == pytest.approx([r['theta.iae'] for r in rows], rel=1e-15)
+        assert back['set'] == [r['set'] for r in rows]
+    with pytest.raises(table.TableError, match=r'the table is \.parquet or \.csv'):
+        table.check_path(tmp_path / 'sweep.xlsx')
+    text = table.format_worst(rows, plan.tracked)
+    assert 'converged: 2 of 4 runs' in text and 'theta.settling_time' in text
+
+
+def _bits(rows):
+    return [{k: repr(v) for k, v in row.items()} for row in rows]
+
+
+def test_a_monte_carlo_with_a_seed_reproduces_exactly_in_any_chunking():
+    scn = offline.load('motor_position')
+    varies = ['plant:b3=uniform:-20%:+20%', 'plant:load_torque=normal:0:5']
+    a = spec.plan(scn, [], varies, n=5, seed=7, duration=0.2)
+    b = spec.plan(scn, [], varies, n=5, seed=7, duration=0.2)
+    rows_a = runner.run(a, 'motor_position', chunk=2, workers=1)
+    rows_b = runner.run(b, 'motor_position', chunk=5, workers=2)
+    assert _bits(rows_a) == _bits(rows_b)
+    assert len({r['theta.iae'] for r in rows_a}) == 5   # five different draws
+
+
+def test_a_dask_local_cluster_gives_the_local_table_bit_for_bit(grid):
+    distributed = pytest.importorskip('distributed')
+    plan, rows = grid
+    transfer = runner.Transfer()
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        on_dask = runner.run(plan, 'motor_position', chunk=3, scheduler=cluster.scheduler_address, transfer=transfer)
+    assert _bits(on_dask) == _bits(rows)
+    assert transfer.chunks == 2 and 0 < transfer.sent < 10_000 and 0 < transfer.returned < 10_000
