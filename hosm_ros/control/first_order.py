@@ -85,6 +85,10 @@ controller's ``feedforward``. Discretisation: explicit, ``u[k]`` from ``s[k]``; 
 nominal plant ``proportional`` gives ``s[k] = (1 - k1 dt)^k s0`` (stable for
 ``k1 dt < 2``) and ``power`` ends in a band ``|s| <= (lam dt)^2``. Memoryless, like the SMC:
 takeover is a no-op.
+
+One run or a batch (``hosm_ros.control.law``): ``y`` and the numeric gains are floats or arrays
+``(B,)``; ``smoothing``, ``discretisation`` and ``reaching`` are the same in every run. The
+switching functions take ``sign(NaN) = 0``, as they always have on one run.
 """
 
 from __future__ import annotations
@@ -92,7 +96,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hosm_ros.control.law import GAIN_BOUND, SampledLaw
+import numpy as np
+
+from hosm_ros.control.law import GAIN_BOUND, SampledLaw, clip, elementwise, sign0, sqrt, where
+from plant_sim.arrays import as_value
 from plant_sim.schema import Constraint, Schema, param
 
 SMOOTHING = ('sign', 'sat', 'power', 'sigmoid', 'atan', 'tanh')
@@ -100,6 +107,8 @@ REACHING = ('proportional', 'constant_rate', 'combined', 'power')
 
 _SIGN, _SAT, _POWER, _SIGMOID, _ATAN, _TANH, _IMPLICIT = range(7)
 _TWO_OVER_PI = 2.0 / math.pi
+_atan = elementwise(math.atan, np.arctan)
+_tanh = elementwise(math.tanh, np.tanh)
 
 
 def _advisory_gain(p) -> bool:
@@ -150,13 +159,14 @@ class FirstOrderSMC(SampledLaw):
     needs_derivative = False
 
     def set_gains(self, gains: FirstOrderGains) -> None:
-        """Change gains between samples (cached as plain floats for :meth:`step`)."""
+        """Change gains between samples (cached for :meth:`step`: floats, or arrays ``(B,)`` for a batch)."""
         super().set_gains(gains)
-        self._K = float(gains.K)
-        self._u_eq = float(gains.u_eq)
-        self._q = float(gains.q)
-        self._delta = float(gains.delta)
-        self._inv_delta = 1.0 / gains.delta if gains.delta > 0 else math.inf
+        self._K = as_value(gains.K)
+        self._u_eq = as_value(gains.u_eq)
+        self._q = as_value(gains.q)
+        self._delta = as_value(gains.delta)
+        with np.errstate(divide='ignore', invalid='ignore'):   # delta = 0 (sign): 1/delta is not used
+            self._inv_delta = as_value(np.where(gains.delta > 0, np.divide(1.0, gains.delta), math.inf))
         if gains.discretisation == 'implicit':
             self._mode = _IMPLICIT
             self._inv_hbk = 1.0 / (self.dt * gains.input_gain * gains.K)
@@ -174,27 +184,20 @@ class FirstOrderSMC(SampledLaw):
     def step(self, y: float, dy: float = math.nan) -> float:
         m = self._mode
         if m == _SIGN:
-            v = 1.0 if y > 0.0 else (-1.0 if y < 0.0 else 0.0)
+            v = sign0(y)
         elif m == _IMPLICIT:
-            v = y * self._inv_hbk
-            v = 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
+            v = clip(y * self._inv_hbk, -1.0, 1.0)
         elif m == _SAT:
-            v = y * self._inv_delta
-            v = 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
+            v = clip(y * self._inv_delta, -1.0, 1.0)
         elif m == _POWER:
             a = abs(y)
-            if a >= self._delta:
-                v = 1.0 if y > 0.0 else -1.0
-            elif a > 0.0:
-                v = math.copysign((a * self._inv_delta) ** self._q, y)
-            else:
-                v = 0.0
+            v = where(a >= self._delta, sign0(y), where(a > 0.0, sign0(y) * (a * self._inv_delta) ** self._q, 0.0))
         elif m == _SIGMOID:
             v = y / (abs(y) + self._delta)
         elif m == _ATAN:
-            v = _TWO_OVER_PI * math.atan(y * self._inv_delta)
+            v = _TWO_OVER_PI * _atan(y * self._inv_delta)
         else:
-            v = math.tanh(y * self._inv_delta)
+            v = _tanh(y * self._inv_delta)
         return self._u_eq - self._K * v
 
 
@@ -239,9 +242,9 @@ class ReachingLaw(SampledLaw):
     needs_derivative = False
 
     def set_gains(self, gains: ReachingGains) -> None:
-        """Change gains between samples (cached as plain floats for :meth:`step`)."""
+        """Change gains between samples (cached for :meth:`step`: floats, or arrays ``(B,)`` for a batch)."""
         super().set_gains(gains)
-        b = float(gains.input_gain)
+        b = as_value(gains.input_gain)
         self._mode = REACHING.index(gains.reaching)
         # a reaching law is linear in its rates: fold 1/b into them once
         self._c1 = gains.k1 / b if gains.reaching in ('proportional', 'combined') else 0.0
@@ -254,7 +257,7 @@ class ReachingLaw(SampledLaw):
     def step(self, y: float, dy: float = math.nan) -> float:
         if self._mode == 0:
             return -self._c1 * y
-        sign = 1.0 if y > 0.0 else (-1.0 if y < 0.0 else 0.0)
+        sign = sign0(y)
         if self._mode == 3:
-            return -self._c3 * math.sqrt(abs(y)) * sign
+            return -self._c3 * sqrt(abs(y)) * sign
         return -self._c1 * y - self._c2 * sign

@@ -1,6 +1,6 @@
 """What every control law offers, and the part of it they all share.
 
-A law works on one channel with scalar gains. :class:`Law` is the interface the controller
+A law works on one channel. :class:`Law` is the interface the controller
 relies on; :class:`SampledLaw` is the base the laws of this package derive from: it checks
 the sample time, starts the internal state from :meth:`~SampledLaw.reset` and installs the
 gains, so a law only says what its state is, how it steps and how it takes over.
@@ -9,10 +9,12 @@ Every law serves one run and a batch of runs in the same ``step`` (``plant_sim.a
 and ``dy`` are floats or arrays ``(B,)``, a gain is a float or ``(B,)`` (from
 ``plant_sim.batch.stack_params``), and the internal state starts as floats in ``reset`` and
 becomes ``(B,)`` by broadcasting at the first batch step. The per-run choices in ``step`` go
-through :func:`sign`, :func:`sign0`, :func:`where` and :func:`clip` below: the helpers of
+through the functions below: :func:`sign`, :func:`where` and :func:`clip` are the helpers of
 ``plant_sim.arrays`` with a float test first, so that the single-run step of a law that costs a
 few tenths of a microsecond pays one function call per choice (the ``arrays`` helpers cost two:
-theirs and ``is_batch``).
+theirs and ``is_batch``); :func:`sign0`, :func:`increment`, :func:`slope` and :func:`per_run`
+are what several laws share. A float is the same in every run, so a helper may branch on it
+in Python (and skip work) without branching on a per-run value.
 """
 
 from __future__ import annotations
@@ -67,8 +69,49 @@ def clip(x: Value, lower: float, upper: float) -> Value:
     return lower if x < lower else (upper if x > upper else float(x))
 
 
+def elementwise(scalar: Any, ufunc: np.ufunc) -> Any:
+    """The function ``x -> scalar(x)`` on one run (a ``math`` function, a float out) and
+    ``ufunc(x)`` on a batch."""
+    def f(x: Value) -> Value:
+        if x.__class__ is float or not arrays.is_batch(x):
+            return scalar(x)
+        return ufunc(x)
+    f.__name__ = f.__qualname__ = scalar.__name__
+    f.__doc__ = f'``math.{scalar.__name__}`` on one run, ``numpy.{ufunc.__name__}`` on a batch.'
+    return f
+
+
+sqrt = elementwise(math.sqrt, np.sqrt)
+
+
+def per_run(value: Value, like: Value) -> Value:
+    """``value`` with one entry per run of ``like``: a float repeated for every run when
+    ``like`` is a batch (the state a law returns at its first batch step), ``value`` itself
+    otherwise."""
+    if arrays.is_batch(like) and not arrays.is_batch(value):
+        return np.full(like.shape, value, dtype=float)
+    return value
+
+
+def increment(y: Value, prev: Value) -> Value:
+    """``y - prev``, 0 where ``prev`` is NaN (no sample yet): the sampled increment of the laws
+    that keep their previous sample (a float ``prev`` is shared by every run)."""
+    if prev.__class__ is float:
+        return 0.0 if prev != prev else y - prev
+    return where(prev == prev, y - prev, 0.0)
+
+
+def slope(dy: Value, y: Value, prev: Value, period: float = 1.0) -> Value:
+    """``dy`` where it is given; where it is NaN (no derivative), the sampled slope
+    ``increment(y, prev) / period``. A finite float ``dy`` is returned without computing the
+    slope."""
+    if dy.__class__ is float and dy == dy:
+        return dy
+    return where(dy == dy, dy, increment(y, prev) / period)
+
+
 class Law(Protocol):
-    """What every control law offers (one channel, scalar gains).
+    """What every control law offers (one channel; one run or a batch, see the module).
 
     ``step(y, dy)`` takes the channel's sliding variable (times the control direction) and,
     for laws with ``needs_derivative = True``, its time derivative ``dy`` (measured, or from

@@ -32,6 +32,12 @@ over the last period, i.e. ``s'`` delayed by half a sample.
 Real sliding (§3.3.2, ALGORITHMS.md §8): the twisting and sub-optimal algorithms are
 homogeneous, so with the sample time ``tau`` they keep ``sup|s| = O(tau^2)`` and
 ``sup|s'| = O(tau)``; the tests measure the log-log slopes.
+
+One run or a batch (``hosm_ros.control.law``): ``y``, ``dy`` and the numeric gains are floats
+or arrays ``(B,)``; the forms are the same in every run. The state (``u``, ``y_prev``, the
+peak detector's ``s_M`` and ``direction``) starts as floats and becomes ``(B,)`` at the first
+batch step, so each run keeps its own previous sample and last extremum, and a run whose
+``dy`` is NaN takes its own sampled increment while the others use theirs.
 """
 
 from __future__ import annotations
@@ -39,15 +45,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hosm_ros.control.law import GAIN_BOUND, SampledLaw
+from hosm_ros.control.law import GAIN_BOUND, SampledLaw, increment, per_run, sign0, slope, sqrt, where
+from plant_sim.arrays import as_value
 from plant_sim.schema import Constraint, Schema, param
 
 _NAN = math.nan
 _TINY = 2.0 ** -40   # relative size of the fabricated increment of a direct-form takeover
-
-
-def _sign(x: float) -> float:
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
 def _bounds_ordered(p) -> bool:
@@ -167,28 +170,26 @@ class Twisting(_ControlAndLastSample):
     def takeover(self, u_now: float, y: float, dy: float = math.nan) -> None:
         """Integrated: ``u = u_now``. Direct: the nearest branch (see the class docstring)."""
         g = self.gains
-        y = float(y)
+        y = as_value(y)
         self.y_prev = y
         if g.twisting_form == 'integrated':
-            self.u = float(u_now)
-        elif dy != dy and y != 0.0:   # dy is NaN: no derivative given
-            u_m, u_big = -g.V_m * _sign(y), -g.V_M * _sign(y)
-            if abs(u_now - u_big) < abs(u_now - u_m):
-                self.y_prev = y * (1.0 - _TINY)
+            self.u = as_value(u_now)
+        else:   # with dy NaN (no derivative given) the increment picks the branch
+            u_m, u_big = -g.V_m * sign0(y), -g.V_M * sign0(y)
+            big = (dy != dy) & (y != 0.0) & (abs(u_now - u_big) < abs(u_now - u_m))
+            self.y_prev = where(big, y * (1.0 - _TINY), y)
 
     def step(self, y: float, dy: float = math.nan) -> float:
         g = self.gains
         prev = self.y_prev
         self.y_prev = y
-        if dy != dy:   # NaN: use the sampled increment
-            dy = 0.0 if prev != prev else y - prev
-        sy = 1.0 if y > 0.0 else (-1.0 if y < 0.0 else 0.0)
-        relay = -(g.V_M if y * dy > 0.0 else g.V_m) * sy
+        dy = slope(dy, y, prev)   # where NaN: the sampled increment
+        relay = -where(y * dy > 0.0, g.V_M, g.V_m) * sign0(y)
         if g.twisting_form == 'direct':
             return relay
         u = self.u
-        self.u = u + self.dt * (-u if abs(u) > g.U_M else relay)
-        return u
+        self.u = u + self.dt * where(abs(u) > g.U_M, -u, relay)
+        return u if y.__class__ is float else per_run(u, y)
 
 
 # ---------------------------------------------------------------------------------------
@@ -280,39 +281,34 @@ class SubOptimal(SampledLaw):
     def takeover(self, u_now: float, y: float, dy: float = math.nan) -> None:
         """Integrated: ``u = u_now``; direct: the nearest output (see the class docstring)."""
         g = self.gains
-        y = float(y)
+        y = as_value(y)
         self.y_prev = y
         self.direction = 0.0
         self.s_M = y
         if g.suboptimal_form == 'integrated':
-            self.u = float(u_now)
-        elif y != 0.0:
-            full, reduced = -g.V_M * _sign(y), -g.alpha_star * g.V_M * _sign(y)
-            if abs(u_now - reduced) < abs(u_now - full):
-                self.s_M = 1.5 * y
+            self.u = as_value(u_now)
+        else:
+            full, reduced = -g.V_M * sign0(y), -g.alpha_star * g.V_M * sign0(y)
+            self.s_M = where((y != 0.0) & (abs(u_now - reduced) < abs(u_now - full)), 1.5 * y, y)
 
     def step(self, y: float, dy: float = math.nan) -> float:
         g = self.gains
         prev = self.y_prev
         self.y_prev = y
-        if prev != prev:   # first sample (y_prev is NaN)
-            self.s_M = y
-        else:
-            d = y - prev
-            if d != 0.0:
-                sd = 1.0 if d > 0.0 else -1.0
-                if self.direction != 0.0 and sd != self.direction:
-                    self.s_M = prev
-                self.direction = sd
+        d = y - prev
+        moved = (prev == prev) & (d != 0.0)   # y_prev NaN: the first sample, no increment
+        sd = where(d > 0.0, 1.0, -1.0)
+        turned = moved & (self.direction != 0.0) & (sd != self.direction)
+        self.s_M = where(prev != prev, y, where(turned, prev, self.s_M))   # first sample: s_M = s(0)
+        self.direction = where(moved, sd, self.direction)
         s_m = self.s_M
         e = y - 0.5 * s_m
-        alpha = g.alpha_star if e * (s_m - y) > 0.0 else 1.0
-        w = -alpha * g.V_M * (1.0 if e > 0.0 else (-1.0 if e < 0.0 else 0.0))
+        w = -where(e * (s_m - y) > 0.0, g.alpha_star, 1.0) * g.V_M * sign0(e)
         if g.suboptimal_form == 'direct':
             return w
         u = self.u
         self.u = u + self.dt * w
-        return u
+        return u if y.__class__ is float else per_run(u, y)
 
 
 # ---------------------------------------------------------------------------------------
@@ -326,8 +322,8 @@ class _IntegratingLaw(_ControlAndLastSample):
 
     def takeover(self, u_now: float, y: float, dy: float = math.nan) -> None:
         """Set ``u`` so that the next output is ``u_now``."""
-        self.u = float(u_now)
-        self.y_prev = float(y)
+        self.u = as_value(u_now)
+        self.y_prev = as_value(y)
 
 
 @dataclass(frozen=True)
@@ -375,17 +371,11 @@ class PrescribedLaw(_IntegratingLaw):
         g = self.gains
         prev = self.y_prev
         self.y_prev = y
-        if dy != dy:   # NaN: difference quotient
-            dy = 0.0 if prev != prev else (y - prev) / self.dt
-        guide = -g.lam * math.sqrt(abs(y)) * (1.0 if y > 0.0 else (-1.0 if y < 0.0 else 0.0))
-        e = dy - guide
+        dy = slope(dy, y, prev, self.dt)   # where NaN: the difference quotient
+        guide = -g.lam * sqrt(abs(y)) * sign0(y)
         u = self.u
-        if abs(u) > g.U_M:
-            rate = -u
-        else:
-            rate = -g.alpha * (1.0 if e > 0.0 else (-1.0 if e < 0.0 else 0.0))
-        self.u = u + self.dt * rate
-        return u
+        self.u = u + self.dt * where(abs(u) > g.U_M, -u, -g.alpha * sign0(dy - guide))
+        return u if y.__class__ is float else per_run(u, y)
 
 
 # ---------------------------------------------------------------------------------------
@@ -441,12 +431,7 @@ class DriftAlgorithm(_IntegratingLaw):
         g = self.gains
         prev = self.y_prev
         self.y_prev = y
-        d = 0.0 if prev != prev else y - prev
+        d = increment(y, prev)
         u = self.u
-        if abs(u) > g.U_M:
-            rate = -u
-        else:
-            sd = 1.0 if d > 0.0 else (-1.0 if d < 0.0 else 0.0)
-            rate = -(g.V_M if y * d > 0.0 else g.V_m) * sd
-        self.u = u + self.dt * rate
-        return u
+        self.u = u + self.dt * where(abs(u) > g.U_M, -u, -where(y * d > 0.0, g.V_M, g.V_m) * sign0(d))
+        return u if y.__class__ is float else per_run(u, y)

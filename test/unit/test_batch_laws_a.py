@@ -13,7 +13,7 @@ from dataclasses import fields, replace
 import numpy as np
 import pytest
 
-from hosm_ros.control import KhanLaw
+from hosm_ros.control import DriftAlgorithm, FirstOrderSMC, KhanLaw, PrescribedLaw, ReachingLaw, SubOptimal, Twisting
 
 B = 6
 K = 500
@@ -134,3 +134,110 @@ def test_khan_single_run_stays_on_floats(y):
         assert type(law.step(y)) is float
     law.takeover(0.1, y)
     assert type(law.internal()[0]) is float
+
+
+# gains of the six runs for every law and option (different in each run; the forms and
+# choices are shared by the runs of a batch)
+SMC = [dict(K=1.0, delta=0.1, q=0.5, u_eq=0.0, input_gain=1.0), dict(K=2.5, delta=0.05, q=0.2, u_eq=0.3, input_gain=3.0),
+       dict(K=0.4, delta=0.3, q=0.0, u_eq=-1.0, input_gain=0.5), dict(K=10.0, delta=0.01, q=0.9, u_eq=0.0, input_gain=100.0),
+       dict(K=1.0, delta=1.0, q=0.5, u_eq=2.0, input_gain=2.0), dict(K=0.7, delta=0.2, q=0.7, u_eq=0.1, input_gain=700.0)]
+REACH = [dict(k1=1.0, k2=1.0, lam=1.0, input_gain=1.0), dict(k1=5.0, k2=0.1, lam=3.0, input_gain=2.0),
+         dict(k1=0.2, k2=4.0, lam=0.5, input_gain=0.3), dict(k1=50.0, k2=2.0, lam=10.0, input_gain=1.0),
+         dict(k1=1.0, k2=0.5, lam=1.0, input_gain=10.0), dict(k1=3.0, k2=3.0, lam=0.1, input_gain=1.0)]
+TWIST = [dict(V_M=2.0, V_m=0.8, U_M=2.0), dict(V_M=5.0, V_m=1.0, U_M=0.01), dict(V_M=1.0, V_m=0.9, U_M=0.5),
+         dict(V_M=30.0, V_m=3.0, U_M=1.0), dict(V_M=2.0, V_m=1.9, U_M=0.003), dict(V_M=8.0, V_m=0.1, U_M=5.0)]
+SUBOPT = [dict(alpha_star=0.5, V_M=3.0), dict(alpha_star=1.0, V_M=1.0), dict(alpha_star=0.1, V_M=20.0),
+          dict(alpha_star=0.9, V_M=0.5), dict(alpha_star=0.3, V_M=3.0), dict(alpha_star=0.7, V_M=100.0)]
+PRESC = [dict(alpha=2.0, lam=1.0, U_M=1.0), dict(alpha=50.0, lam=5.0, U_M=0.02), dict(alpha=0.5, lam=0.2, U_M=3.0),
+         dict(alpha=10.0, lam=2.0, U_M=0.005), dict(alpha=2.0, lam=1.0, U_M=0.5), dict(alpha=300.0, lam=10.0, U_M=1.0)]
+DRIFT = [dict(V_M=2.0, V_m=0.8, U_M=1.0), dict(V_M=50.0, V_m=10.0, U_M=0.02), dict(V_M=1.0, V_m=0.9, U_M=3.0),
+         dict(V_M=30.0, V_m=3.0, U_M=0.004), dict(V_M=2.0, V_m=1.9, U_M=0.5), dict(V_M=800.0, V_m=1.0, U_M=1.0)]
+
+CASES = {
+    **{f'smc-{m}': (FirstOrderSMC, [dict(kw, smoothing=m) for kw in SMC], False)
+       for m in ('sign', 'sat', 'power', 'sigmoid', 'atan', 'tanh')},
+    'smc-implicit': (FirstOrderSMC, [dict(kw, discretisation='implicit') for kw in SMC], False),
+    **{f'reaching-{m}': (ReachingLaw, [dict(kw, reaching=m) for kw in REACH], False)
+       for m in ('proportional', 'constant_rate', 'combined', 'power')},
+    **{f'twisting-{form}-{src}': (Twisting, [dict(kw, twisting_form=form) for kw in TWIST], src == 'dy')
+       for form in ('direct', 'integrated') for src in ('dy', 'increment')},
+    **{f'suboptimal-{form}': (SubOptimal, [dict(kw, suboptimal_form=form) for kw in SUBOPT], False)
+       for form in ('direct', 'integrated')},
+    'prescribed-dy': (PrescribedLaw, PRESC, True),
+    'prescribed-increment': (PrescribedLaw, PRESC, False),
+    'drift': (DriftAlgorithm, DRIFT, False),
+}
+
+
+@pytest.mark.parametrize('case', CASES)
+def test_batch_equals_the_single_runs(case):
+    law_type, kws, use_dy = CASES[case]
+    gains = [law_type.Gains(**kw) for kw in kws]
+    _, _, batch = assert_batch_equals_single(law_type, gains, use_dy)
+    assert np.isfinite(batch[:, [0, 1, 3, 4, 5]]).all()
+    assert len(np.unique(batch[-50:].round(12), axis=1).T) == B   # the runs differ
+
+
+@pytest.mark.parametrize('case', CASES)
+def test_nan_stays_in_its_run(case):
+    law_type, kws, use_dy = CASES[case]
+    assert_nan_stays_in_its_run(law_type, [law_type.Gains(**kw) for kw in kws], use_dy)
+
+
+@pytest.mark.parametrize('case', ['twisting-direct-dy', 'twisting-integrated-dy', 'prescribed-dy'])
+def test_a_run_without_a_derivative_takes_its_own_increment(case):
+    """``dy`` NaN in one run for a stretch (run 2, samples 100-159): that run falls back on its
+    sampled increment there and its output changes; the other runs keep their ``dy`` and do
+    not change at all."""
+    law_type, kws, _ = CASES[case]
+    gains = [law_type.Gains(**kw) for kw in kws]
+    y, given = inputs(3, nan_at=())
+    given[40:60, 1] = np.random.default_rng(4).normal(0, 1.0, 20)   # every run has its dy
+    missing = given.copy()
+    missing[100:160, 2] = np.nan
+    with_dy, _ = run_batch(law_type, gains, y, given, True)
+    without, _ = run_batch(law_type, gains, y, missing, True)
+    others = [0, 1, 3, 4, 5]
+    np.testing.assert_array_equal(without[:, others], with_dy[:, others])
+    assert not np.array_equal(without[:, 2], with_dy[:, 2])
+
+
+def test_batch_of_one_shape_and_state_start_as_floats():
+    for law_type, kws, _ in CASES.values():
+        law = law_type(law_type.Gains(**kws[1]), dt=DT)
+        assert all(type(v) is float for v in law.internal())
+        v = law.step(np.array([0.2, -0.1, 0.0]), np.array([1.0, np.nan, -1.0]))
+        assert np.shape(v) == (3,)
+        assert all(np.shape(x) in ((), (3,)) for x in law.internal())
+        law.reset()
+        assert all(type(v) is float for v in law.internal())
+
+
+def test_the_single_run_path_stays_on_floats():
+    y, dy = inputs(5)
+    for law_type, kws, use_dy in CASES.values():
+        law = law_type(law_type.Gains(**kws[0]), dt=DT)
+        for k in range(60):
+            v = law.step(float(y[k, 1]), float(dy[k, 1]) if use_dy else math.nan)
+            assert type(v) is float, law_type.name
+        assert all(type(x) is float for x in law.internal()), law_type.name
+
+
+@pytest.mark.parametrize('law_type', [Twisting, SubOptimal, PrescribedLaw, DriftAlgorithm, KhanLaw])
+@pytest.mark.parametrize('form', ['direct', 'integrated'])
+def test_takeover_on_a_batch_is_the_takeover_of_each_run(law_type, form):
+    """Takeover needs only a single run, but on arrays it must not break: it gives each run
+    what the single-run takeover gives it."""
+    opt = {Twisting: 'twisting_form', SubOptimal: 'suboptimal_form'}.get(law_type)
+    if opt is None and form == 'integrated':
+        pytest.skip('one form only')
+    gains = law_type.Gains(**({opt: form} if opt else {}))
+    u_now = np.array([0.5, -0.3, 0.0, 2.0, -0.01])
+    y = np.array([0.2, -0.1, 0.0, 0.3, -0.4])
+    batch = law_type(gains, dt=DT)
+    batch.takeover(u_now, y)
+    out = batch.step(y)
+    for i in range(len(y)):
+        single = law_type(gains, dt=DT)
+        single.takeover(float(u_now[i]), float(y[i]))
+        assert out[i] == single.step(float(y[i]))
