@@ -97,6 +97,9 @@ def _check_numbers(args: argparse.Namespace) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from hosm_ros.cli.progress import Progress
+    from hosm_ros.scenario import ScenarioError
+    from plant_sim.model import ModelError
+    from plant_sim.schema import SchemaError
     from hosm_ros.sweep import figures, figures_of_merit, runner, spec, table
     _check_numbers(args)
     scn, path = _scenario(args.scenario)
@@ -121,7 +124,11 @@ def main(args: argparse.Namespace) -> int:
             rows = runner.run(plan, str(path), chunk=args.chunk or runner.CHUNK, workers=args.workers,
                               scheduler=args.scheduler, progress=progress, transfer=transfer)
         except OSError as exc:
+            if args.scheduler is None:
+                raise
             fail(VERB, f'cannot reach the Dask scheduler {args.scheduler}: {exc}')
+        except (ScenarioError, SchemaError, ModelError) as exc:   # what a batch refuses that the checks missed
+            fail(VERB, f'the runs failed: {exc}')
     elapsed = time.perf_counter() - start
     options = {'grid': args.grid, 'vary': args.vary, 'set': args.set, 'duration': args.duration}
     written = table.write(table.to_arrow(plan, rows, options), out)
