@@ -98,7 +98,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hosm_ros.control.law import GAIN_BOUND, SampledLaw, clip, elementwise, sign0, sqrt, where
+from hosm_ros.control.law import GAIN_BOUND, SampledLaw, clip, elementwise, select, sign0, ssqrt
 from plant_sim.arrays import as_value
 from plant_sim.schema import Constraint, Schema, param
 
@@ -191,7 +191,8 @@ class FirstOrderSMC(SampledLaw):
             v = clip(y * self._inv_delta, -1.0, 1.0)
         elif m == _POWER:
             a = abs(y)
-            v = where(a >= self._delta, sign0(y), where(a > 0.0, sign0(y) * (a * self._inv_delta) ** self._q, 0.0))
+            sg = sign0(y)
+            v = select(a >= self._delta, sg, a > 0.0, sg * (a * self._inv_delta) ** self._q, 0.0)
         elif m == _SIGMOID:
             v = y / (abs(y) + self._delta)
         elif m == _ATAN:
@@ -257,7 +258,6 @@ class ReachingLaw(SampledLaw):
     def step(self, y: float, dy: float = math.nan) -> float:
         if self._mode == 0:
             return -self._c1 * y
-        sign = sign0(y)
         if self._mode == 3:
-            return -self._c3 * sqrt(abs(y)) * sign
-        return -self._c1 * y - self._c2 * sign
+            return -self._c3 * ssqrt(y)
+        return -self._c1 * y - self._c2 * sign0(y)

@@ -12,8 +12,8 @@ becomes ``(B,)`` by broadcasting at the first batch step. The per-run choices in
 through the functions below: :func:`sign`, :func:`where` and :func:`clip` are the helpers of
 ``plant_sim.arrays`` with a float test first, so that the single-run step of a law that costs a
 few tenths of a microsecond pays one function call per choice (the ``arrays`` helpers cost two:
-theirs and ``is_batch``); :func:`sign0`, :func:`increment`, :func:`slope` and :func:`per_run`
-are what several laws share. A float is the same in every run, so a helper may branch on it
+theirs and ``is_batch``); the others (:func:`sign0`, :func:`relay`, :func:`bounded_rate`,
+:func:`increment`, :func:`slope`, ...) are the choices several laws share, each in one call. A float is the same in every run, so a helper may branch on it
 in Python (and skip work) without branching on a per-run value.
 """
 
@@ -36,10 +36,15 @@ GAIN_BOUND = 1e6
 
 
 def sign(x: Value) -> Value:
-    """:func:`plant_sim.arrays.sign` (-1, 0, +1; NaN for NaN), a float for a float."""
+    """:func:`numpy.sign` (-1, 0, +1; NaN for NaN; +0 for -0), a float for a float.
+
+    ``plant_sim.arrays.sign`` gives -0 for the float -0 and +0 in an array; this one gives +0
+    in both, as ``numpy.sign`` (and Khan's law before it stepped batches) does."""
     if x.__class__ is float:
-        return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else x * 0.0)
-    return arrays.sign(x)
+        return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else (0.0 if x == 0.0 else x))
+    if arrays.is_batch(x):
+        return np.sign(x)
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else (0.0 if x == 0.0 else float(x)))
 
 
 def sign0(x: Value) -> Value:
@@ -57,6 +62,13 @@ def where(condition: Value, a: Value, b: Value) -> Value:
     if condition.__class__ is bool:
         return a if condition else b
     return arrays.where(condition, a, b)
+
+
+def select(c1: Value, a1: Value, c2: Value, a2: Value, default: Value) -> Value:
+    """``a1 if c1 else (a2 if c2 else default)`` per run, in one call."""
+    if c1.__class__ is bool and c2.__class__ is bool:
+        return a1 if c1 else (a2 if c2 else default)
+    return arrays.where(c1, a1, arrays.where(c2, a2, default))
 
 
 def clip(x: Value, lower: float, upper: float) -> Value:
@@ -84,6 +96,33 @@ def elementwise(scalar: Any, ufunc: np.ufunc) -> Any:
 sqrt = elementwise(math.sqrt, np.sqrt)
 
 
+def ssqrt(x: Value) -> Value:
+    """``sqrt(|x|) sign(x)`` with ``sign(NaN) = 0`` (:func:`sign0`)."""
+    if x.__class__ is float:
+        return math.sqrt(abs(x)) * (1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0))
+    return sqrt(abs(x)) * sign0(x)
+
+
+def relay(p: Value, x: Value, big: Value, small: Value) -> Value:
+    """``-(big if p > 0 else small) * sign0(x)``: the twisting relay (eq. 3.40, 3.45: the
+    larger amplitude while ``s s' > 0``, moving away from ``s = 0``)."""
+    if p.__class__ is float and x.__class__ is float:
+        return -(big if p > 0.0 else small) * (1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0))
+    return -where(p > 0.0, big, small) * sign0(x)
+
+
+def bounded_rate(u: Value, bound: Value, p: Value, x: Value, big: Value, small: Value) -> Value:
+    """The rate of an integrated control kept near ``|u| <= bound`` (eq. 3.40, 3.44, 3.45):
+    ``-u`` where ``|u| > bound``, else ``relay(p, x, big, small)`` (not computed where a
+    float ``u`` is out of a float bound)."""
+    if u.__class__ is float and bound.__class__ is float:
+        if abs(u) > bound:
+            return -u
+        if p.__class__ is float and x.__class__ is float:
+            return -(big if p > 0.0 else small) * (1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0))
+    return where(abs(u) > bound, -u, relay(p, x, big, small))
+
+
 def per_run(value: Value, like: Value) -> Value:
     """``value`` with one entry per run of ``like``: a float repeated for every run when
     ``like`` is a batch (the state a law returns at its first batch step), ``value`` itself
@@ -104,9 +143,9 @@ def increment(y: Value, prev: Value) -> Value:
 def slope(dy: Value, y: Value, prev: Value, period: float = 1.0) -> Value:
     """``dy`` where it is given; where it is NaN (no derivative), the sampled slope
     ``increment(y, prev) / period``. A finite float ``dy`` is returned without computing the
-    slope."""
-    if dy.__class__ is float and dy == dy:
-        return dy
+    slope, a NaN float (no derivative in any run) gives the slope itself."""
+    if dy.__class__ is float:   # shared by every run: given, or NaN in all of them
+        return dy if dy == dy else increment(y, prev) / period
     return where(dy == dy, dy, increment(y, prev) / period)
 
 

@@ -45,7 +45,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hosm_ros.control.law import GAIN_BOUND, SampledLaw, increment, per_run, sign0, slope, sqrt, where
+from hosm_ros.control.law import (GAIN_BOUND, SampledLaw, bounded_rate, increment, per_run, relay, select, sign0, slope,
+                                  ssqrt, where)
 from plant_sim.arrays import as_value
 from plant_sim.schema import Constraint, Schema, param
 
@@ -184,11 +185,10 @@ class Twisting(_ControlAndLastSample):
         prev = self.y_prev
         self.y_prev = y
         dy = slope(dy, y, prev)   # where NaN: the sampled increment
-        relay = -where(y * dy > 0.0, g.V_M, g.V_m) * sign0(y)
         if g.twisting_form == 'direct':
-            return relay
+            return relay(y * dy, y, g.V_M, g.V_m)
         u = self.u
-        self.u = u + self.dt * where(abs(u) > g.U_M, -u, relay)
+        self.u = u + self.dt * bounded_rate(u, g.U_M, y * dy, y, g.V_M, g.V_m)
         return u if y.__class__ is float else per_run(u, y)
 
 
@@ -297,13 +297,13 @@ class SubOptimal(SampledLaw):
         self.y_prev = y
         d = y - prev
         moved = (prev == prev) & (d != 0.0)   # y_prev NaN: the first sample, no increment
-        sd = where(d > 0.0, 1.0, -1.0)
-        turned = moved & (self.direction != 0.0) & (sd != self.direction)
-        self.s_M = where(prev != prev, y, where(turned, prev, self.s_M))   # first sample: s_M = s(0)
+        sd = (d > 0.0) * 2.0 - 1.0            # +1 or -1
+        turned = moved & (sd * self.direction < 0.0)   # against the last nonzero increment
+        self.s_M = select(prev != prev, y, turned, prev, self.s_M)   # first sample: s_M = s(0)
         self.direction = where(moved, sd, self.direction)
         s_m = self.s_M
         e = y - 0.5 * s_m
-        w = -where(e * (s_m - y) > 0.0, g.alpha_star, 1.0) * g.V_M * sign0(e)
+        w = relay(e * (s_m - y), e, g.alpha_star, 1.0) * g.V_M   # -alpha V_M sign(e)
         if g.suboptimal_form == 'direct':
             return w
         u = self.u
@@ -372,9 +372,9 @@ class PrescribedLaw(_IntegratingLaw):
         prev = self.y_prev
         self.y_prev = y
         dy = slope(dy, y, prev, self.dt)   # where NaN: the difference quotient
-        guide = -g.lam * sqrt(abs(y)) * sign0(y)
+        e = dy + g.lam * ssqrt(y)          # s' - g(s)
         u = self.u
-        self.u = u + self.dt * where(abs(u) > g.U_M, -u, -g.alpha * sign0(dy - guide))
+        self.u = u + self.dt * bounded_rate(u, g.U_M, e, e, g.alpha, g.alpha)   # -alpha sign(e) within U_M
         return u if y.__class__ is float else per_run(u, y)
 
 
@@ -433,5 +433,5 @@ class DriftAlgorithm(_IntegratingLaw):
         self.y_prev = y
         d = increment(y, prev)
         u = self.u
-        self.u = u + self.dt * where(abs(u) > g.U_M, -u, -where(y * d > 0.0, g.V_M, g.V_m) * sign0(d))
+        self.u = u + self.dt * bounded_rate(u, g.U_M, y * d, d, g.V_M, g.V_m)
         return u if y.__class__ is float else per_run(u, y)

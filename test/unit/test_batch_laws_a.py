@@ -241,3 +241,38 @@ def test_takeover_on_a_batch_is_the_takeover_of_each_run(law_type, form):
         single = law_type(gains, dt=DT)
         single.takeover(float(u_now[i]), float(y[i]))
         assert out[i] == single.step(float(y[i]))
+
+
+VALUES = [0.0, -0.0, 0.3, -0.3, 1.0, -2.5, 1e-300, math.inf, -math.inf, math.nan]
+
+
+def helper_cases():
+    from hosm_ros.control import law as h
+    return {
+        'sign': (h.sign, 1), 'sign0': (h.sign0, 1), 'ssqrt': (h.ssqrt, 1), 'sqrt': (lambda x: h.sqrt(abs(x)), 1),
+        'where': (lambda c, a, b: h.where(c > 0.0, a, b), 3),
+        'select': (lambda c1, a, c2, b, d: h.select(c1 > 0.0, a, c2 < 0.0, b, d), 5),
+        'clip': (lambda x: h.clip(x, -1.0, 1.0), 1),
+        'relay': (h.relay, 4), 'bounded_rate': (h.bounded_rate, 6),
+        'increment': (h.increment, 2), 'slope': (h.slope, 3), 'per_run': (h.per_run, 2),
+    }
+
+
+@pytest.mark.parametrize('name', list(helper_cases()))
+def test_the_helpers_give_each_run_what_they_give_a_float(name):
+    """Every helper of law.py on arrays equals the helper on each run's floats (zeros of both
+    signs, infinities and NaN included), and on floats returns a float."""
+    f, n = helper_cases()[name]
+    rng = np.random.default_rng(7)
+    args = [rng.choice(VALUES, 400) for _ in range(n)]
+    with np.errstate(all='ignore'):
+        batch = np.broadcast_to(f(*args), (400,))
+        for i in range(400):
+            one = f(*(float(a[i]) for a in args))
+            assert type(one) is float, (name, [a[i] for a in args])
+            assert one == batch[i] or (one != one and batch[i] != batch[i]), (name, [a[i] for a in args])
+            assert math.copysign(1, one) == math.copysign(1, batch[i]) or one != one
+        # a float mixed with arrays (state still a float, gains per run) gives the same
+        mixed = np.broadcast_to(f(float(args[0][0]), *args[1:]), (400,))
+        full = np.broadcast_to(f(np.full(400, args[0][0]), *args[1:]), (400,))
+        np.testing.assert_array_equal(mixed, full)
