@@ -43,7 +43,7 @@ def where(condition: Value, a: Value, b: Value) -> Value:
 def sign(x: Value) -> Value:
     """-1, 0 or +1 (NaN for NaN), like :func:`numpy.sign`; a float for a float."""
     if x.__class__ is float or not is_batch(x):
-        return 1.0 if x > 0 else -1.0 if x < 0 else x * 0.0
+        return 1.0 if x > 0 else -1.0 if x < 0 else (0.0 if x == 0 else x)
     return np.sign(x)
 
 
