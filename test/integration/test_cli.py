@@ -157,7 +157,7 @@ def complete(line: str, env: dict[str, str], cwd: Path | None = None) -> list[st
 
 @pytest.mark.skipif(sys.platform != 'linux', reason='the completion protocol is that of bash on a POSIX system')
 def test_completion_of_verbs_scenarios_executables_and_bags(ros_env, tmp_path):
-    assert complete('hosm ', ros_env) == ['--version', 'bag', 'design', 'launch', 'param', 'run', 'scenarios']
+    assert complete('hosm ', ros_env) == ['--version', 'bag', 'design', 'launch', 'param', 'run', 'scenarios', 'sweep']
     assert complete('hosm launch motor_pos', ros_env) == ['motor_position', 'motor_position_pid',
                                                           'motor_position_smc']
     assert complete('hosm design mvem', ros_env) == ['mvem_dsm_load_noise', 'mvem_dsm_tracking']
