@@ -16,12 +16,20 @@ gains in a notebook::
 an unknown node or parameter is refused, a value given replaces the files' value.
 
 Only scenarios with one controller can run offline.
+
+:func:`simulate_batch` runs many variants of one scenario together (``hosm sweep``): one set of
+overrides per run, one :class:`plant_sim.Simulation` with ``runs = B``, one controller
+configured per run (:meth:`Controller.configure_runs`), stepped once per step for every run
+with numpy. Each run ends where :func:`simulate` would end it (its first non-finite command,
+the model's stop, its own duration); what the batch computes for a run after its end is not
+kept (NaN in :class:`BatchRun`). Run ``j`` of a batch gives what ``simulate`` gives with run
+``j``'s overrides, to rounding (``test_batch_offline``).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,9 +40,11 @@ from hosm_ros import scenario as scenario_mod
 from hosm_ros.cli import overrides as overrides_mod
 from hosm_ros.control import Controller
 from plant_sim import MODELS, Simulation, SimulationSettings
+from plant_sim.batch import stack_params
 from plant_sim.closed_loop import Trajectory
+from plant_sim.model import ModelError
 from plant_sim.disturbance import DisturbanceSchedule, disturbance_parameters
-from plant_sim.schema import Schema
+from plant_sim.schema import Schema, SchemaError
 
 
 #: Overrides, as ``hosm launch --set`` takes them: ``{node name: {parameter: value}}``.
@@ -81,20 +91,47 @@ def _pick(values: Mapping[str, Any], schema: Schema) -> dict[str, Any]:
     return {k: (tuple(v) if isinstance(v, list) else v) for k, v in values.items() if k in schema.specs}
 
 
-def build_plant(scn: scenario_mod.Scenario) -> tuple[Simulation, DisturbanceSchedule]:
-    """The simulation and disturbance schedule a scenario's plant files describe."""
+@dataclass(frozen=True)
+class PlantParts:
+    """What a scenario's plant files say, before anything is built."""
+
+    model_name: str
+    model_type: type
+    params: Any              # the model's parameter dataclass
+    settings: SimulationSettings
+    x0: Any                  # initial_state, or None: the model's own
+    disturbances: dict[str, Any]
+
+
+def plant_parts(scn: scenario_mod.Scenario) -> PlantParts:
+    """The model, its parameters, the simulation settings, the initial state and the
+    disturbance parameters of a scenario's plant node."""
     plant_values = {**scn.plant.file_parameters(), **scn.plant.parameters}
     model_name = plant_values.get('model') or scenario_mod.PLANT_EXECUTABLES[scn.plant.executable]
     model_type, params_type = MODELS[model_name]
     model_schema = Schema.from_dataclass(params_type)
-    model = model_type(model_schema.build(params_type, _pick(plant_values, model_schema)))
+    params = model_schema.build(params_type, _pick(plant_values, model_schema))
     sim_schema = Schema.from_dataclass(SimulationSettings)
     settings = sim_schema.build(SimulationSettings, _pick(plant_values, sim_schema))
-    x0 = plant_values.get('initial_state') or None
-    sim = Simulation(model, settings, x0)
     d_schema = disturbance_parameters(model_type)
     d_values = {**d_schema.defaults(), **_pick(plant_values, d_schema)}
-    return sim, DisturbanceSchedule(model_type, d_values)
+    return PlantParts(model_name, model_type, params, settings, plant_values.get('initial_state') or None, d_values)
+
+
+def build_plant(scn: scenario_mod.Scenario) -> tuple[Simulation, DisturbanceSchedule]:
+    """The simulation and disturbance schedule a scenario's plant files describe."""
+    parts = plant_parts(scn)
+    sim = Simulation(parts.model_type(parts.params), parts.settings, parts.x0)
+    return sim, DisturbanceSchedule(parts.model_type, parts.disturbances)
+
+
+def _controller(scn: scenario_mod.Scenario, sim_dt: float, outputs: tuple[str, ...]) -> tuple[Controller, dict]:
+    """The scenario's one controller (not yet configured) and its parameter values."""
+    ctrl_node = scn.controllers[0]
+    ctrl_values = {**ctrl_node.file_parameters(), **ctrl_node.parameters}
+    controller = Controller(ctrl_values.get('algorithm', 'khan'), dt=float(ctrl_values.get('dt', sim_dt)))
+    controller.plant_outputs = outputs   # names checked as the node checks them
+    return controller, {k: v for k, v in ctrl_values.items() if k in controller.schema}
 
 
 def build(scn: scenario_mod.Scenario) -> tuple[Simulation, Controller, DisturbanceSchedule]:
@@ -104,14 +141,9 @@ def build(scn: scenario_mod.Scenario) -> tuple[Simulation, Controller, Disturban
         raise scenario_mod.ScenarioError(msg)
     sim, schedule = build_plant(scn)
     model = sim.model
-    ctrl_node = scn.controllers[0]
-    ctrl_values = {**ctrl_node.file_parameters(), **ctrl_node.parameters}
-    algorithm = ctrl_values.get('algorithm', 'khan')
-    controller = Controller(algorithm, dt=float(ctrl_values.get('dt', sim.settings.dt)))
-    controller.plant_outputs = tuple(model.output_names)   # names checked as the node checks them
+    controller, gains = _controller(scn, sim.settings.dt, tuple(model.output_names))
     d0 = schedule.at(0.0)
     controller.setpoint_problems = lambda sp: model.setpoint_problems(sp, d0)
-    gains = {k: v for k, v in ctrl_values.items() if k in controller.schema}
     controller.configure(gains)
     controller.reset()
     return sim, controller, schedule
@@ -166,3 +198,187 @@ def simulate(name_or_path: str, duration: float | None = None, params: Path | No
     traj = Trajectory(np.array(t), np.array(x), np.array(y), np.array(u), np.array(s),
                       model.output_names, model.state_names)
     return OfflineRun(traj, np.array(r), reason)
+
+
+#: The signals a :class:`BatchRun` can keep, each ``(K, rows, B)``.
+BATCH_SIGNALS = ('x', 'y', 'u', 's', 'reference')
+
+
+@dataclass(frozen=True)
+class BatchRun:
+    """The runs of :func:`simulate_batch`: step ``k`` of run ``j`` at ``[k, :, j]``.
+
+    ``t`` is ``(K,)``, the longest run's steps; ``x``, ``y``, ``u``, ``s`` and ``reference``
+    are ``(K, n, B)`` (``None`` when not asked for); ``steps[j]`` is how many steps run ``j``
+    made before it ended, and every entry of run ``j`` from step ``steps[j]`` on is NaN;
+    ``stop_reason[j]`` says why it ended early (None: it ran its duration).
+    """
+
+    t: np.ndarray
+    x: np.ndarray | None
+    y: np.ndarray | None
+    u: np.ndarray | None
+    s: np.ndarray | None
+    reference: np.ndarray | None
+    steps: np.ndarray
+    stop_reason: tuple[str | None, ...]
+    output_names: tuple[str, ...]
+    state_names: tuple[str, ...]
+
+    @property
+    def runs(self) -> int:
+        return len(self.steps)
+
+    def run(self, i: int) -> OfflineRun:
+        """Run ``i`` as :func:`simulate` gives it (needs every signal kept)."""
+        missing = [name for name in BATCH_SIGNALS if getattr(self, name) is None]
+        if missing:
+            msg = f'run({i}) needs every signal of the batch; it was run without {", ".join(missing)}'
+            raise ValueError(msg)
+        k = int(self.steps[i])
+        traj = Trajectory(self.t[:k], self.x[:k, :, i], self.y[:k, :, i], self.u[:k, :, i], self.s[:k, :, i],
+                          self.output_names, self.state_names)
+        return OfflineRun(traj, self.reference[:k, :, i], self.stop_reason[i])
+
+
+def batch_problem(scn: scenario_mod.Scenario) -> str | None:
+    """Why ``scn`` cannot run as a batch, or None if it can: a batch steps one controller, so
+    a scenario with several (switched by a supervisor) runs one :func:`simulate` per run."""
+    if len(scn.controllers) != 1 or scn.supervisor is not None:
+        return (f'scenario {scn.name} has {len(scn.controllers)} controllers'
+                f'{" and a supervisor" if scn.supervisor is not None else ""}: a batch steps one controller '
+                f'(a supervised scenario runs one simulate per run)')
+    return None
+
+
+def _batch_plant(scenarios: Sequence[scenario_mod.Scenario]) -> tuple[Simulation, DisturbanceSchedule, list]:
+    """One simulation of every run's plant, its disturbance schedule, and each run's own
+    single-run model (for its stop reason and set-point checks)."""
+    parts = [plant_parts(scn) for scn in scenarios]
+    first = parts[0]
+    if any(p.model_name != first.model_name for p in parts):
+        msg = f'the runs of a batch share the plant model; they name {sorted({p.model_name for p in parts})}'
+        raise scenario_mod.ScenarioError(msg)
+    params = stack_params([p.params for p in parts])
+    settings = stack_params([p.settings for p in parts])
+    if isinstance(settings.seed, np.ndarray):
+        settings = dataclasses.replace(settings, seed=settings.seed.astype(np.int64))
+    model = first.model_type(params)
+    runs = len(parts)
+    if all(p.x0 is None for p in parts):
+        x0 = None
+    else:
+        starts = [np.asarray(first.model_type(p.params).initial_state() if p.x0 is None else p.x0, dtype=float)
+                  for p in parts]
+        n = len(model.state_names)
+        for j, start in enumerate(starts):
+            if start.shape != (n,):
+                msg = f'run {j}: {model.name}: x0 needs {n} entries {model.state_names}'
+                raise ModelError(msg)
+        x0 = np.stack(starts, axis=1)
+    sim = Simulation(model, settings, x0, runs=runs)
+    singles = [first.model_type(p.params) for p in parts]
+    return sim, DisturbanceSchedule(first.model_type, [p.disturbances for p in parts]), singles
+
+
+def _batch_controller(scenarios: Sequence[scenario_mod.Scenario], sim: Simulation, models: Sequence[Any],
+                      schedule: DisturbanceSchedule) -> Controller:
+    """One controller configured with every run's values, each checked against its own plant."""
+    built = [_controller(scn, sim.settings.dt, tuple(sim.model.output_names)) for scn in scenarios]
+    controller = built[0][0]
+    for name, value in (('algorithm', lambda c: c.algorithm), ('dt', lambda c: c.dt)):
+        if len({value(c) for c, _ in built}) > 1:
+            msg = f'the runs of a batch share the controller\'s {name}; they give {sorted({value(c) for c, _ in built})}'
+            raise scenario_mod.ScenarioError(msg)
+    d0 = schedule.at(0.0)
+    for j, (model, (_, values)) in enumerate(zip(models, built)):
+        controller.setpoint_problems = lambda sp, m=model, d=d0[:, j]: m.setpoint_problems(sp, d)
+        reasons = controller.check(values)
+        if reasons:
+            msg = f'run {j}: ' + '; '.join(reasons)
+            raise SchemaError(msg)
+    controller.setpoint_problems = None   # checked run by run above
+    controller.configure_runs([values for _, values in built])
+    controller.reset()
+    return controller
+
+
+def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float | None = None,
+                   params: Path | None = None, signals: Sequence[str] | None = None) -> BatchRun:
+    """Run a scenario once per entry of ``runs`` (overrides as :func:`simulate` takes them),
+    all together: run ``j`` gives what ``simulate(name_or_path, duration, params, runs[j])``
+    gives. ``signals`` names the signals of :data:`BATCH_SIGNALS` to keep (default: all; a
+    large batch of long runs may keep only some)."""
+    keep = tuple(BATCH_SIGNALS if signals is None else signals)
+    unknown = [name for name in keep if name not in BATCH_SIGNALS]
+    if unknown:
+        msg = f'simulate_batch keeps the signals {", ".join(BATCH_SIGNALS)}, not {", ".join(unknown)}'
+        raise ValueError(msg)
+    if not runs:
+        msg = 'simulate_batch needs at least one run'
+        raise ValueError(msg)
+    base = load(name_or_path, params)
+    problem = batch_problem(base)
+    if problem:
+        raise scenario_mod.ScenarioError(problem)
+    scenarios = [with_overrides(base, ov) for ov in runs]
+    sim, schedule, models = _batch_plant(scenarios)
+    controller = _batch_controller(scenarios, sim, models, schedule)
+    model, dt, count = sim.model, sim.settings.dt, len(scenarios)
+    limits = np.array([round((duration or scn.duration) / dt) for scn in scenarios])
+    total = int(limits.max())
+    record: dict[str, list[np.ndarray]] = {name: [] for name in keep}
+    times: list[float] = []
+    alive = limits > 0
+    steps = np.zeros(count, dtype=int)
+    reasons: list[str | None] = [None] * count
+    names = model.output_names
+    with np.errstate(all='ignore'):
+        for k in range(total):
+            yk = sim.measure()
+            step = controller.step(sim.t, yk, names)
+            u = _rows(step.u, count)
+            bad = alive & ~np.all(np.isfinite(u), axis=0)
+            for j in np.flatnonzero(bad):
+                reasons[j] = f'step {sim.k}: non-finite command {list(u[:, j])}'
+            alive &= ~bad
+            if not alive.any():
+                break
+            times.append(sim.t)
+            if 'x' in record:
+                record['x'].append(sim.x.copy())
+            if 'y' in record:
+                record['y'].append(np.array(yk))
+            if 's' in record:
+                record['s'].append(_rows(step.s, count))
+            if 'reference' in record:
+                record['reference'].append(_rows(step.reference, count))
+            steps += alive
+            sim.step(np.where(alive, u, 0.0), schedule.at(sim.t))   # an ended run's command: any finite one
+            if 'u' in record:
+                record['u'].append(sim.u.copy())
+            stopped = alive & np.asarray(model.stopped(sim.x), dtype=bool)
+            for j in np.flatnonzero(stopped):
+                reasons[j] = models[j].stop_reason(sim.x[:, j])
+            alive &= ~stopped & (limits > k + 1)
+            if not alive.any():
+                break
+    kept = {name: _ended(np.array(record[name]), steps) if name in record else None for name in BATCH_SIGNALS}
+    return BatchRun(np.array(times), kept['x'], kept['y'], kept['u'], kept['s'], kept['reference'], steps,
+                    tuple(reasons), tuple(model.output_names), tuple(model.state_names))
+
+
+def _rows(values: Sequence[Any], runs: int) -> np.ndarray:
+    """Per-channel values (floats shared by every run, or ``(B,)`` arrays) as ``(rows, B)``."""
+    out = np.empty((len(values), runs))
+    for i, v in enumerate(values):
+        out[i] = v
+    return out
+
+
+def _ended(values: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """``values`` ``(K, n, B)`` with NaN in every run from its end on."""
+    if values.ndim == 3:
+        ended = np.arange(values.shape[0])[:, None] >= steps[None, :]
+        values[np.broadcast_to(ended[:, None, :], values.shape)] = np.nan
+    return values

@@ -23,17 +23,31 @@ sampled increments.
 
 Both the offline runner and the ROS controller node call this class; neither adds logic.
 Every integration is explicit Euler with the law's sample time ``dt``.
+
+One run or a batch of runs (``hosm sweep``, shapes as in :mod:`plant_sim.arrays`): after
+:meth:`Controller.configure_runs` with one set of values per run, :meth:`Controller.step` takes
+the outputs ``(ny, B)`` and returns per channel ``(B,)`` arrays, run ``j``'s entries being what a
+controller configured with run ``j``'s values alone returns. References (schedules share their
+times), gains, gain expressions, limits, control directions, initial commands and the output
+stage's numbers may differ between the runs; choices, expressions and the lengths of the
+per-channel lists may not (one definition steps every run). Where one run would give NaN for
+a channel (a non-finite ``s``, feedforward, gain or command), the batch gives NaN in that run
+and the others go on; that run's internal states may then hold NaN too, which the driver
+ignores since the run has ended.
 """
 
 from __future__ import annotations
 
 import bisect
+import contextlib
 import dataclasses
 import math
 import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
+
+import numpy as np
 
 from hosm_ros.control.differentiator import DIFFERENTIATOR_SCHEMA, DifferentiatorSettings, LevantDifferentiator
 from hosm_ros.control.dynamic_sliding import DynamicSlidingMode, TerminalSurfaceSMC
@@ -46,6 +60,9 @@ from hosm_ros.control.pid import PID
 from hosm_ros.control.second_order import DriftAlgorithm, PrescribedLaw, SubOptimal, Twisting
 from hosm_ros.control.super_twisting import SuperTwistingLaw
 from hosm_ros.control.sliding import SURFACE_VARIABLES, Surface, SurfaceError, missing_outputs
+from plant_sim.arrays import is_batch
+from plant_sim.batch import stack_params
+from plant_sim.model import ModelError
 from plant_sim.schema import Constraint, ParamSpec, Schema, SchemaError, param
 
 
@@ -194,6 +211,40 @@ def _in_range(spec: ParamSpec, value: float) -> bool:
     return spec.min is None or value > spec.min or (value == spec.min and not spec.min_exclusive)
 
 
+def _gain_or_nan(spec: ParamSpec, value: Any) -> Any:
+    """``value`` where it is a gain :func:`_in_range` accepts, NaN where not (per run)."""
+    if not is_batch(value):
+        return value if _in_range(spec, value) else math.nan
+    ok = np.isfinite(value)
+    if spec.max is not None:
+        ok &= value <= spec.max
+    if spec.min is not None:
+        ok &= (value > spec.min) | ((value == spec.min) & (not spec.min_exclusive))
+    return np.where(ok, value, math.nan)
+
+
+def _faulty(*values: Any) -> Any:
+    """Whether any of ``values`` is not finite: a bool for floats, per run for a batch."""
+    if not any(is_batch(v) for v in values):
+        return not all(math.isfinite(v) for v in values)
+    ok = np.ones(np.shape(next(v for v in values if is_batch(v))), dtype=bool)
+    for v in values:
+        ok &= np.isfinite(v)
+    return ~ok
+
+
+def _per_run(values: Sequence[float]) -> Any:
+    """One value per run: the float when every run has it, else the ``(B,)`` array."""
+    first = values[0]
+    return first if all(v == first for v in values) else np.array(values, dtype=float)
+
+
+#: Parameters that must be the same in every run of a batch besides the non-numeric ones:
+#: the schedule's times (one bisection for every run), and the differentiator's settings
+#: (one differentiator design per channel).
+SHARED_IN_BATCH = ('reference_times', *DIFFERENTIATOR_SCHEMA.specs)
+
+
 def _numeric_gains(law: type) -> list[str]:
     """The gains of ``law`` a gain expression may set (numbers, not choices or switches)."""
     return [name for name, spec in law.schema.specs.items() if spec.kind in ('double', 'integer')]
@@ -250,6 +301,9 @@ def in_input_unit(schema: Schema, unit: str) -> Schema:
     return Schema(specs, list(schema.constraints))
 
 
+_NO_CONTEXT = contextlib.nullcontext()
+
+
 class ControlStep(NamedTuple):
     """What a controller computed for one step, one entry per channel."""
 
@@ -299,6 +353,7 @@ class _Channel:
         self.derivative: Expression | None = None
         self.differentiator: LevantDifferentiator | None = None
         self.ds = math.nan   # the derivative the law was given at the last step
+        self.start: Any = None   # initial_command of this channel (None: none given)
 
 
 class Controller:
@@ -328,6 +383,7 @@ class Controller:
         self.values: dict[str, Any] = self.schema.defaults()
         self._channels: list[_Channel] = []
         self._names: tuple[str, ...] = ()
+        self.runs: int | None = None   # the number of runs of a batch (None: one run)
         self.configure(values or {})
         self.reset()
 
@@ -439,9 +495,57 @@ class Controller:
                 ch.differentiator = LevantDifferentiator.from_settings(settings, self._dt)
                 ch.differentiator.settings = settings
             ch.gain_texts = [(name, expr) for channel, name, expr in rules if channel in (None, v['tracked_outputs'][i])]
+            ch.start = _broadcast(v['initial_command'], n)[i] if v['initial_command'] else None
             channels.append(ch)
         self._channels = channels
         self._names = ()  # expressions are compiled against the plant's outputs at the next step
+        self.runs = None
+
+    def configure_runs(self, values: Sequence[Mapping[str, Any]]) -> None:
+        """Configure a batch of ``len(values)`` runs, run ``j`` with ``values[j]`` on top of the
+        current values (each checked by :meth:`check` as a single :meth:`configure`).
+
+        Numeric parameters (references, gains, limits, directions, initial commands, the output
+        stage's numbers) may differ between the runs; choices, expressions, the lengths of the
+        per-channel lists and :data:`SHARED_IN_BATCH` may not. Call :meth:`reset` before the
+        first step.
+        """
+        runs = [dict(v) for v in values]
+        if not runs:
+            msg = 'configure_runs needs the values of at least one run'
+            raise SchemaError(msg)
+        for j, changes in enumerate(runs):
+            reasons = self.check(changes)
+            if reasons:
+                msg = f'run {j}: ' + '; '.join(reasons)
+                raise SchemaError(msg)
+        full = [{**self.values, **self._normalise(changes)} for changes in runs]
+        for name in SHARED_IN_BATCH:
+            if any(v[name] != full[0][name] for v in full):
+                msg = f'{name} differs between the runs: every run of a batch shares it'
+                raise SchemaError(msg)
+        for name in ('initial_command', 'equivalent_control_time'):
+            if len({bool(v[name]) for v in full}) > 1:
+                msg = f'{name} is given (non-zero) in some runs and not in others: a batch shares the output stage'
+                raise SchemaError(msg)
+        try:
+            tracking = stack_params([TRACKING_SCHEMA.build(Tracking, v) for v in full])
+            output = stack_params([OUTPUT_SCHEMA.build(OutputStage, v) for v in full])
+            gains = [stack_params([self._law_type.schema.build(self._law_type.Gains, self._law_values(v, i))
+                                   for v in full]) for i in range(len(full[0]['tracked_outputs']))]
+        except ModelError as exc:
+            raise SchemaError(str(exc)) from None
+        self.configure(runs[0])
+        self._tracking, self._output = tracking, output
+        n = self.channels
+        for i, ch in enumerate(self._channels):
+            ch.law.set_gains(gains[i])
+            ch.direction = _per_run([_broadcast(v['control_direction'], n)[i] for v in full])
+            ch.lower = _per_run([_broadcast(v['u_min'], n)[i] if v['u_min'] else -COMMAND_BOUND for v in full])
+            ch.upper = _per_run([_broadcast(v['u_max'], n)[i] if v['u_max'] else COMMAND_BOUND for v in full])
+            ch.start = _per_run([_broadcast(v['initial_command'], n)[i] for v in full]) if ch.start is not None \
+                else None
+        self.runs = len(runs)
 
     def advisories(self) -> list[str]:
         n = self._tracking.channels
@@ -464,19 +568,18 @@ class Controller:
                 raise SurfaceError(str(exc)) from exc
         self._names = names
 
-    def _update_gains(self, ch: _Channel, env: list[float]) -> None:
+    def _update_gains(self, ch: _Channel, env: list[Any]) -> None:
         """Evaluate the channel's gain expressions in order; a value outside the gain's range
-        (e.g. ``lam = 1e308``, or a negative ``u0``) becomes NaN: a fault, not a gain."""
+        (e.g. ``lam = 1e308``, or a negative ``u0``) becomes NaN: a fault, not a gain (per run
+        in a batch, whose gains may be ``(B,)``)."""
         gains = ch.law.gains
         specs = self._law_type.schema.specs
-        values = [float(getattr(gains, g)) if isinstance(getattr(gains, g), (int, float)) else 0.0
-                  for g in self._law_type.schema.specs]
+        values = [float(g) if isinstance(g, (int, float)) else g if is_batch(g) else 0.0
+                  for g in (getattr(gains, name) for name in specs)]
         index = {g: i for i, g in enumerate(self._law_type.schema.specs)}
         updates = {}
         for name, expr in ch.gain_rules:
-            value = expr([*env, *values])
-            if not _in_range(specs[name], value):
-                value = math.nan
+            value = _gain_or_nan(specs[name], expr([*env, *values]))
             values[index[name]] = value
             updates[name] = value
         ch.gain_values = updates
@@ -497,6 +600,14 @@ class Controller:
         if tuple(output_names) != self._names:
             self._bind(output_names)
         refs = self._tracking.reference_at(t)
+        batch = self.runs is not None
+        t_f = self._output.equivalent_control_time
+        t_f_on = bool(np.all(t_f > 0)) if batch else t_f > 0   # the same in every run of a batch
+        with np.errstate(all='ignore') if batch else _NO_CONTEXT:
+            return self._step(t, y, output_names, refs, batch, t_f_on)
+
+    def _step(self, t: float, y: Any, output_names: Sequence[str], refs: Any, batch: bool,
+              t_f_on: bool) -> ControlStep:
         dt, dynamic = self._dt, self._output.form == 'dynamic'
         k_aw, t_f = self._output.anti_windup_gain, self._output.equivalent_control_time
         us, ss, es = [], [], []
@@ -508,13 +619,17 @@ class Controller:
             s = ch.surface.value(y, output_names, t, r)
             ss.append(s)
             es.append(e)
+            fault = False   # per run in a batch: its command is NaN, its states are not used
             if ch.gain_rules:
                 self._update_gains(ch, [*env, s])
-                if not all(math.isfinite(g) for g in ch.gain_values.values()):
+                fault = _faulty(*ch.gain_values.values())
+                if fault is True and not batch:
                     us.append(math.nan)
                     continue
             ff = ch.feedforward(env) if ch.feedforward is not None else 0.0
-            if not (math.isfinite(s) and math.isfinite(ff)):
+            if batch:
+                fault = fault | _faulty(s, ff)
+            elif not (math.isfinite(s) and math.isfinite(ff)):
                 us.append(math.nan)  # the law's state is left untouched
                 continue
             ds = self._derivative(ch, env, s)
@@ -522,16 +637,20 @@ class Controller:
             v = ch.law.step(ch.direction * s, ch.direction * ds)
             core = ch.integrator if dynamic else v + ch.u_hat
             wanted = core + ff
-            if not math.isfinite(wanted):
+            if batch:
+                fault = fault | _faulty(wanted)
+                u = np.minimum(ch.upper, np.maximum(ch.lower, wanted))
+            elif not math.isfinite(wanted):
                 us.append(math.nan)   # e.g. a law state overflowed: no command, never inf
                 continue
-            u = min(ch.upper, max(ch.lower, wanted))
+            else:
+                u = min(ch.upper, max(ch.lower, wanted))
             if dynamic:
                 ch.integrator += dt * (v - k_aw * (wanted - u))
-            elif t_f > 0:
+            elif t_f_on:
                 ch.u_hat += dt * (u - ch.u_hat) / t_f
-            us.append(u)
-        return ControlStep(tuple(us), tuple(ss), refs, tuple(es))
+            us.append(np.where(fault, math.nan, u) if batch else u)
+        return ControlStep(tuple(us), tuple(ss), tuple(refs) if batch else refs, tuple(es))
 
     def takeover(self, u_now: Sequence[float], t: float, y: Sequence[float], output_names: Sequence[str]) -> None:
         """Initialise every channel so that its next command at ``(t, y)`` equals ``u_now``."""
@@ -559,17 +678,19 @@ class Controller:
                 ch.law.takeover(float(u) - ff, y_law, dy_law)
 
     def reset(self) -> None:
-        """Back to the start: laws reset, integrators at ``initial_command``."""
-        start = _broadcast(self.values['initial_command'], self.channels) if self.values['initial_command'] else ()
-        for i, ch in enumerate(self._channels):
+        """Back to the start: laws reset, integrators at ``initial_command`` (per run in a batch;
+        ``equivalent_control_time`` is zero in every run of a batch or in none)."""
+        equivalent = bool(np.all(self._output.equivalent_control_time > 0))
+        for ch in self._channels:
+            start = ch.start
             ch.law.reset()
             if ch.differentiator is not None:
                 ch.differentiator.reset()
             ch.ds = math.nan
-            ch.integrator = start[i] if start else 0.0
-            ch.u_hat = start[i] if start and self._output.equivalent_control_time > 0 else 0.0
-            if start and self._output.form == 'direct' and self._output.equivalent_control_time == 0:
-                ch.law.takeover(start[i], 0.0, 0.0)   # e.g. super-twisting's integrator at u(0)
+            ch.integrator = start if start is not None else 0.0
+            ch.u_hat = start if start is not None and equivalent else 0.0
+            if start is not None and self._output.form == 'direct' and not equivalent:
+                ch.law.takeover(start, 0.0, 0.0)   # e.g. super-twisting's integrator at u(0)
 
     def internal(self) -> dict[str, float]:
         """Internal states by name (prefixed ``<tracked output>.`` with several channels)."""

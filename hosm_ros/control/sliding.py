@@ -6,6 +6,10 @@ language of :mod:`hosm_ros.control.expressions`. The relative-degree-2 surfaces 
 (2003) §5.2 and §7.2.2 are linear: the DC motor's position surface (eq. 7.3)
 ``s = s1 (theta - theta_r) + omega`` is ``"5*e + omega"`` with ``s1 = 5``, its speed surface
 (eq. 7.12) ``s = omega - omega_r`` is ``"e"``; a tank level ``h1 - h1_r`` is ``"e"`` as well.
+
+One run or a batch (:mod:`plant_sim.arrays`): with outputs ``y`` of shape ``(ny, B)`` the
+error and ``s`` are ``(B,)`` arrays, entry ``j`` what run ``j``'s outputs alone give (the
+expression's batch form, :meth:`~hosm_ros.control.expressions.Expression.batch`).
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import difflib
 from collections.abc import Iterable, Sequence
 
 from hosm_ros.control.expressions import Expression, free_names
+from plant_sim.arrays import as_value, is_batch
 
 #: Names a surface may use besides the plant's outputs.
 SURFACE_VARIABLES = ('t', 'r', 'e')
@@ -58,9 +63,13 @@ class Surface:
         self._tracked_index = outputs.index(self.tracked)
 
     def error(self, y: Sequence[float], reference: float) -> float:
-        return float(y[self._tracked_index]) - reference
+        """``e = y_tracked - r`` (per run for outputs ``(ny, B)``)."""
+        return as_value(y[self._tracked_index]) - reference
 
     def value(self, y: Sequence[float], output_names: Sequence[str], t: float, reference: float) -> float:
+        """``s`` at outputs ``y`` (``(ny,)``, or ``(ny, B)``: one ``s`` per run)."""
         if self._compiled is None or tuple(output_names) != self._bound:
             self.bind(output_names)
-        return self._compiled([*y, t, reference, self.error(y, reference)])
+        e = self.error(y, reference)
+        env = [*y, t, reference, e]
+        return self._compiled.batch(env) if is_batch(e) else self._compiled(env)
