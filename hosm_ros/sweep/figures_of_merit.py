@@ -46,9 +46,6 @@ S_FRACTION = 0.1
 CHANNEL_FIGURES = ('converged', 'settling_time', 'rise_time', 'overshoot_percent', 'steady_state_error', 'iae',
                    'ise', 'itae', 'control_energy', 'chattering_tv_per_s', 'chattering_hf_fraction',
                    'sup_s_after_convergence', 'saturated_samples')
-#: Figures of which the largest is the worst (the worst-case table); ``steady_state_error`` by its size.
-WORST_IS_LARGEST = ('settling_time', 'rise_time', 'overshoot_percent', 'iae', 'ise', 'itae', 'control_energy',
-                    'chattering_tv_per_s', 'chattering_hf_fraction', 'sup_s_after_convergence', 'saturated_samples')
 #: A model state that makes the stopping distance and time figures (the ABS's).
 DISTANCE_STATE = 'distance'
 #: End reasons of a run that did not end normally (the offline driver's words).

@@ -16,12 +16,11 @@ only when a scheduler is given (``hosm --version`` stays fast).
 
 from __future__ import annotations
 
-import math
 import os
 import pickle
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +44,7 @@ class Chunk:
     runs: tuple[tuple[int, spec.Overrides], ...]
     band: float = 0.02
     hf_cutoff: float = 50.0
-    batched: bool = field(default=True)
+    batched: bool = True   # one simulate_batch where the driver has it (False: one simulate per run)
 
     def transfer(self, rows: Sequence[Row] | None = None) -> tuple[int, int]:
         """Bytes of this chunk pickled (what a worker is sent) and of its ``rows`` (what it returns)."""
@@ -171,7 +170,3 @@ def run(plan: spec.Plan, scenario: str, params: str | None = None, chunk: int = 
         return run_dask(work, scheduler, progress, transfer)
     return run_local(work, workers, progress)
 
-
-def row_values(rows: Sequence[Mapping[str, Any]], column: str) -> list[float]:
-    """One column of ``rows`` as floats (NaN where a row has none)."""
-    return [float(row.get(column, math.nan)) for row in rows]

@@ -408,7 +408,7 @@ def plan(scn: scenario_mod.Scenario, grids: Sequence[str] = (), varies: Sequence
         raise SpecError(msg)
     why = batch_problem(scn)
     if why:
-        msg = f'scenario {scn.name} cannot be swept offline: {why}'
+        msg = f'scenario {scn.name} cannot be swept offline: {why.removeprefix(f"scenario {scn.name} ")}'
         raise SpecError(msg)
     fixed = _fixed(scn, sets, duration)
     grid_items = [parse_grid(item, scn) for item in grids]
