@@ -30,8 +30,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hosm_ros.control.law import GAIN_BOUND, SampledLaw, sign, where
-from plant_sim.arrays import as_value
+from hosm_ros.control.law import GAIN_BOUND, SampledLaw
+from plant_sim.arrays import as_value, sign, where
 from plant_sim.schema import Constraint, Schema, param
 
 

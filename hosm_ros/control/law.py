@@ -9,12 +9,12 @@ Every law serves one run and a batch of runs in the same ``step`` (``plant_sim.a
 and ``dy`` are floats or arrays ``(B,)``, a gain is a float or ``(B,)`` (from
 ``plant_sim.batch.stack_params``), and the internal state starts as floats in ``reset`` and
 becomes ``(B,)`` by broadcasting at the first batch step. The per-run choices in ``step`` go
-through the functions below: :func:`sign`, :func:`where` and :func:`clip` are the helpers of
-``plant_sim.arrays`` with a float test first, so that the single-run step of a law that costs a
-few tenths of a microsecond pays one function call per choice (the ``arrays`` helpers cost two:
-theirs and ``is_batch``); the others (:func:`sign0`, :func:`relay`, :func:`bounded_rate`,
-:func:`increment`, :func:`slope`, ...) are the choices several laws share, each in one call. A float is the same in every run, so a helper may branch on it
-in Python (and skip work) without branching on a per-run value.
+through ``plant_sim.arrays`` (``sign``, ``where``) and the functions below, the choices several
+laws share (:func:`sign0`, :func:`relay`, :func:`bounded_rate`, :func:`increment`,
+:func:`slope`, ...), each in one call with a float test first: the single-run step of a law
+costs a few tenths of a microsecond, and every call adds about a tenth. A float is the same in
+every run, so a helper may branch on it in Python (and skip work) without branching on a
+per-run value.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from typing import Any, ClassVar, Protocol
 import numpy as np
 
 from plant_sim import arrays
-from plant_sim.arrays import Value
+from plant_sim.arrays import Value, where
 from plant_sim.schema import Schema
 
 #: Largest magnitude of a gain, in the law's own units (V, 1/s, ...): far beyond what any plant
@@ -33,18 +33,6 @@ from plant_sim.schema import Schema
 #: law builds its schema with ``Schema.from_dataclass(Gains, bound=GAIN_BOUND)``, so that every
 #: gain without a bound of its own has this one, stated in its descriptor.
 GAIN_BOUND = 1e6
-
-
-def sign(x: Value) -> Value:
-    """:func:`numpy.sign` (-1, 0, +1; NaN for NaN; +0 for -0), a float for a float.
-
-    ``plant_sim.arrays.sign`` gives -0 for the float -0 and +0 in an array; this one gives +0
-    in both, as ``numpy.sign`` (and Khan's law before it stepped batches) does."""
-    if x.__class__ is float:
-        return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else (0.0 if x == 0.0 else x))
-    if arrays.is_batch(x):
-        return np.sign(x)
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else (0.0 if x == 0.0 else float(x)))
 
 
 def sign0(x: Value) -> Value:
@@ -57,13 +45,6 @@ def sign0(x: Value) -> Value:
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
-def where(condition: Value, a: Value, b: Value) -> Value:
-    """:func:`plant_sim.arrays.where`: ``a if condition else b`` per run."""
-    if condition.__class__ is bool:
-        return a if condition else b
-    return arrays.where(condition, a, b)
-
-
 def select(c1: Value, a1: Value, c2: Value, a2: Value, default: Value) -> Value:
     """``a1 if c1 else (a2 if c2 else default)`` per run, in one call."""
     if c1.__class__ is bool and c2.__class__ is bool:
@@ -72,8 +53,9 @@ def select(c1: Value, a1: Value, c2: Value, a2: Value, default: Value) -> Value:
 
 
 def clip(x: Value, lower: float, upper: float) -> Value:
-    """``lower if x < lower else upper if x > upper else x`` per run (NaN stays NaN), for
-    shared bounds ``lower <= upper``."""
+    """``lower if x < lower else upper if x > upper else x`` per run, for shared bounds
+    ``lower <= upper``: NaN stays NaN on a float too (``plant_sim.arrays.clip`` gives ``lower``
+    for a float NaN), as the saturations of the first-order law always did."""
     if x.__class__ is float:
         return lower if x < lower else (upper if x > upper else x)
     if arrays.is_batch(x):

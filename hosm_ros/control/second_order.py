@@ -46,8 +46,8 @@ import math
 from dataclasses import dataclass
 
 from hosm_ros.control.law import (GAIN_BOUND, SampledLaw, bounded_rate, increment, per_run, relay, select, sign0, slope,
-                                  ssqrt, where)
-from plant_sim.arrays import as_value
+                                  ssqrt)
+from plant_sim.arrays import as_value, where
 from plant_sim.schema import Constraint, Schema, param
 
 _NAN = math.nan

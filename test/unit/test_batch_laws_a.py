@@ -138,9 +138,12 @@ def test_khan_single_run_stays_on_floats(y):
 
 # gains of the six runs for every law and option (different in each run; the forms and
 # choices are shared by the runs of a batch)
-SMC = [dict(K=1.0, delta=0.1, q=0.5, u_eq=0.0, input_gain=1.0), dict(K=2.5, delta=0.05, q=0.2, u_eq=0.3, input_gain=3.0),
-       dict(K=0.4, delta=0.3, q=0.0, u_eq=-1.0, input_gain=0.5), dict(K=10.0, delta=0.01, q=0.9, u_eq=0.0, input_gain=100.0),
-       dict(K=1.0, delta=1.0, q=0.5, u_eq=2.0, input_gain=2.0), dict(K=0.7, delta=0.2, q=0.7, u_eq=0.1, input_gain=700.0)]
+SMC = [dict(K=1.0, delta=0.1, q=0.5, u_eq=0.0, input_gain=1.0),
+       dict(K=2.5, delta=0.05, q=0.2, u_eq=0.3, input_gain=3.0),
+       dict(K=0.4, delta=0.3, q=0.0, u_eq=-1.0, input_gain=0.5),
+       dict(K=10.0, delta=0.01, q=0.9, u_eq=0.0, input_gain=100.0),
+       dict(K=1.0, delta=1.0, q=0.5, u_eq=2.0, input_gain=2.0),
+       dict(K=0.7, delta=0.2, q=0.7, u_eq=0.1, input_gain=700.0)]
 REACH = [dict(k1=1.0, k2=1.0, lam=1.0, input_gain=1.0), dict(k1=5.0, k2=0.1, lam=3.0, input_gain=2.0),
          dict(k1=0.2, k2=4.0, lam=0.5, input_gain=0.3), dict(k1=50.0, k2=2.0, lam=10.0, input_gain=1.0),
          dict(k1=1.0, k2=0.5, lam=1.0, input_gain=10.0), dict(k1=3.0, k2=3.0, lam=0.1, input_gain=1.0)]
@@ -248,9 +251,10 @@ VALUES = [0.0, -0.0, 0.3, -0.3, 1.0, -2.5, 1e-300, math.inf, -math.inf, math.nan
 
 def helper_cases():
     from hosm_ros.control import law as h
+    from plant_sim import arrays
     return {
-        'sign': (h.sign, 1), 'sign0': (h.sign0, 1), 'ssqrt': (h.ssqrt, 1), 'sqrt': (lambda x: h.sqrt(abs(x)), 1),
-        'where': (lambda c, a, b: h.where(c > 0.0, a, b), 3),
+        'sign': (arrays.sign, 1), 'sign0': (h.sign0, 1), 'ssqrt': (h.ssqrt, 1), 'sqrt': (lambda x: h.sqrt(abs(x)), 1),
+        'where': (lambda c, a, b: arrays.where(c > 0.0, a, b), 3),
         'select': (lambda c1, a, c2, b, d: h.select(c1 > 0.0, a, c2 < 0.0, b, d), 5),
         'clip': (lambda x: h.clip(x, -1.0, 1.0), 1),
         'relay': (h.relay, 4), 'bounded_rate': (h.bounded_rate, 6),
@@ -260,8 +264,9 @@ def helper_cases():
 
 @pytest.mark.parametrize('name', list(helper_cases()))
 def test_the_helpers_give_each_run_what_they_give_a_float(name):
-    """Every helper of law.py on arrays equals the helper on each run's floats (zeros of both
-    signs, infinities and NaN included), and on floats returns a float."""
+    """Every helper of law.py (and the two of plant_sim.arrays the laws use most) on arrays
+    equals the helper on each run's floats (zeros of both signs, infinities and NaN included),
+    and on floats returns a float."""
     f, n = helper_cases()[name]
     rng = np.random.default_rng(7)
     args = [rng.choice(VALUES, 400) for _ in range(n)]
