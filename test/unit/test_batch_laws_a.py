@@ -2,34 +2,22 @@
 
 A batch of runs with different gains and inputs, stepped together, gives every run what the
 same law gives that run alone (to 1e-12; in fact bit for bit), and a NaN in one run's input
-never reaches another run.
+never reaches another run. The batch's gains come from ``plant_sim.batch.stack_params``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import fields, replace
 
 import numpy as np
 import pytest
 
 from hosm_ros.control import DriftAlgorithm, FirstOrderSMC, KhanLaw, PrescribedLaw, ReachingLaw, SubOptimal, Twisting
+from plant_sim.batch import stack_params
 
 B = 6
 K = 500
 DT = 1e-3
-
-
-def stacked(gains):
-    """One gains instance for the batch: every numeric field that differs over the runs
-    becomes an array ``(B,)`` (what ``plant_sim.batch.stack_params`` gives)."""
-    varying = {}
-    for f in fields(gains[0]):
-        values = [getattr(g, f.name) for g in gains]
-        if any(v != values[0] for v in values):
-            assert all(isinstance(v, float) for v in values), f'{f.name} differs but is not numeric'
-            varying[f.name] = np.array(values)
-    return replace(gains[0], **varying)
 
 
 def inputs(seed, nan_run=2, nan_at=(150, 151, 320)):
@@ -64,7 +52,7 @@ def run_single(law_type, gains, y, dy, use_dy):
 
 
 def run_batch(law_type, gains, y, dy, use_dy):
-    law = law_type(stacked(gains), dt=DT)
+    law = law_type(stack_params(gains), dt=DT)
     out = np.empty(y.shape)
     with np.errstate(all='ignore'):
         for k in range(len(y)):
