@@ -55,6 +55,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
+from plant_sim.arrays import Value, as_value
 from plant_sim.schema import Constraint, Schema, param
 
 #: Levant's gains ``lam_0 .. lam_5`` (``lam_0`` in the last equation).
@@ -119,34 +122,41 @@ class LevantDifferentiator:
         return cls(settings.differentiator_order, settings.differentiator_L, dt, settings.differentiator_substeps,
                    settings.differentiator_discretisation)
 
-    def reset(self, value: float | None = None, derivatives: Sequence[float] = ()) -> None:
+    def reset(self, value: Value | None = None, derivatives: Sequence[Value] = ()) -> None:
         """Start again. With ``value``, the state is ``z0 = value``, ``z1.. = derivatives``
         (zeros if not given) at the time of the previous sample, taken as ``f = value``, and
-        the next update advances by ``dt``; without, the next sample initialises ``z0``."""
+        the next update advances by ``dt``; without, the next sample initialises ``z0``.
+        ``value`` and the derivatives may be arrays ``(B,)``, one entry per run of a batch."""
         self.z = [0.0] * (self.order + 1)
         if value is None:
             self._f_prev = math.nan
             return
-        self.z[0] = self._f_prev = float(value)
+        self.z[0] = self._f_prev = as_value(value)
         for i, d in enumerate(derivatives[:self.order]):
-            self.z[i + 1] = float(d)
+            self.z[i + 1] = as_value(d)
 
     @property
-    def derivative(self) -> float:
+    def derivative(self) -> Value:
         """The current estimate of ``f'``."""
         return self.z[1]
 
     @property
-    def estimates(self) -> tuple[float, ...]:
+    def estimates(self) -> tuple[Value, ...]:
         return tuple(self.z)
 
-    def update(self, f_sample: float) -> tuple[float, ...]:
-        """Take the sample at ``t_k``; return ``(z0, ..., zn)`` at ``t_k``."""
-        f = float(f_sample)
+    def update(self, f_sample: Value) -> tuple[Value, ...]:
+        """Take the sample at ``t_k``; return ``(z0, ..., zn)`` at ``t_k``.
+
+        ``f_sample`` is a float (one run) or an array ``(B,)`` (a batch, the estimates then
+        ``(B,)`` each). A float NaN sample makes the next one initialise ``z0`` again; in a
+        batch a NaN stays in its run (whose estimates are NaN from then on)."""
+        f = f_sample if f_sample.__class__ is not float and isinstance(f_sample, np.ndarray) else float(f_sample)
         f_prev = self._f_prev
         self._f_prev = f
-        if f_prev != f_prev:        # first sample
+        if (f_prev.__class__ is float or not isinstance(f_prev, np.ndarray)) and f_prev != f_prev:   # first sample
             self.z[0] = f
+            if f.__class__ is not float:      # a batch: every estimate per run from the start
+                self.z = [v if isinstance(v, np.ndarray) else np.full(f.shape, v) for v in self.z]
             return tuple(self.z)
         m = self.substeps
         if self.discretisation == 'implicit':
@@ -158,41 +168,53 @@ class LevantDifferentiator:
                 step(f_prev + (f - f_prev) * j / m)
         return tuple(self.z)
 
-    def _euler_1(self, f: float) -> None:
+    def _euler_1(self, f: Value) -> None:
         z, h = self.z, self._h
         e = z[0] - f
-        sg = 1.0 if e > 0 else (-1.0 if e < 0 else 0.0)
-        z[0] += h * (z[1] - self.gains[0] * math.sqrt(abs(e)) * sg)
-        z[1] -= h * self.gains[1] * sg
+        if e.__class__ is not float and isinstance(e, np.ndarray):
+            sg, root = np.sign(e), np.sqrt(abs(e))
+        else:
+            sg, root = (1.0 if e > 0 else (-1.0 if e < 0 else 0.0)), math.sqrt(abs(e))
+        z[0] = z[0] + h * (z[1] - self.gains[0] * root * sg)
+        z[1] = z[1] - h * self.gains[1] * sg
 
-    def _chain(self, f: float) -> None:
+    def _chain(self, f: Value) -> None:
         z, h, k, p, n, c = self.z, self._h, self.gains, self.exponents, self.order, self._taylor
         target = f
         rates = []
         for i in range(n):
             e = z[i] - target
-            v = z[i + 1] - k[i] * abs(e) ** p[i] * ((e > 0) - (e < 0))
+            v = z[i + 1] - k[i] * abs(e) ** p[i] * (1.0 * (e > 0) - (e < 0))
             rates.append(v)
             target = v
         e = z[n] - target
-        rates.append(-k[n] * ((e > 0) - (e < 0)))
+        rates.append(-k[n] * (1.0 * (e > 0) - (e < 0)))
         if c:   # Taylor terms from the old state, then the Euler part
             for i in range(n - 1):
-                rates[i] += sum(c[s] * z[i + s + 2] for s in range(n - i - 1)) / h
+                rates[i] = rates[i] + sum(c[s] * z[i + s + 2] for s in range(n - i - 1)) / h
         for i in range(n + 1):
-            z[i] += h * rates[i]
+            z[i] = z[i] + h * rates[i]
 
-    def _implicit_step(self, f: float) -> None:
+    def _implicit_step(self, f: Value) -> None:
         z, h = self.z, self._h
         a, c = self.gains
         p = z[0] - f + h * z[1]
         band = h * h * c
-        if -band <= p <= band:
-            z[1] -= p / h
+        inside = abs(p) <= band
+        batch = inside.__class__ is not bool and isinstance(inside, np.ndarray)
+        if not batch and inside:
+            z[1] = z[1] - p / h
             z[0] = f
             return
-        sigma = 1.0 if p > 0 else -1.0
         q = abs(p) - band
+        if batch:    # each run beyond the band or within it
+            q = np.maximum(q, 0.0)
+            sigma = np.sign(p)
+            r = 2.0 * q / (h * a + np.sqrt(h * h * a * a + 4.0 * q))
+            z[1] = np.where(inside, z[1] - p / h, z[1] - h * c * sigma)
+            z[0] = np.where(inside, f, f + sigma * r * r)
+            return
+        sigma = 1.0 if p > 0 else -1.0
         r = 2.0 * q / (h * a + math.sqrt(h * h * a * a + 4.0 * q))
-        z[1] -= h * c * sigma
+        z[1] = z[1] - h * c * sigma
         z[0] = f + sigma * r * r

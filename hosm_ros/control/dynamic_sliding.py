@@ -111,13 +111,22 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from hosm_ros.control.law import GAIN_BOUND, SampledLaw
+from plant_sim.arrays import Value, as_value, is_batch, sign, where
 from plant_sim.schema import Constraint, Schema, param
 
 
 def _refuse_dy(dy: float, law: str) -> None:
     msg = f'{law} needs a finite derivative dy of its sliding variable, got {dy}'
     raise ValueError(msg)
+
+
+def _saturated(x: np.ndarray) -> np.ndarray:
+    """``sat(x)`` per run of a batch: ``x`` within (-1, 1), else its sign (-1 for NaN, as the
+    single run's inline ``x if -1 < x < 1 else (1 if x > 0 else -1)`` has it)."""
+    return np.where(abs(x) < 1.0, x, np.where(x > 0.0, 1.0, -1.0))
 
 
 # --------------------------------------------------------------------------- DSM
@@ -162,12 +171,13 @@ class DynamicSlidingMode(SampledLaw):
     derivative_required = True   # no fallback on sampled increments: NaN is refused
 
     def set_gains(self, gains: DSMGains) -> None:
-        """Change gains between samples; ``u`` carries over."""
+        """Change gains between samples; ``u`` carries over. Numeric gains may be arrays
+        ``(B,)``, one value per run of a batch."""
         super().set_gains(gains)
-        self._m1 = float(gains.m1)
-        self._m2 = float(gains.m2)
-        self._W = float(gains.W)
-        self._m1b = float(gains.m1) * float(gains.input_gain)
+        self._m1 = as_value(gains.m1)
+        self._m2 = as_value(gains.m2)
+        self._W = as_value(gains.W)
+        self._m1b = as_value(gains.m1) * as_value(gains.input_gain)
         self._implicit = gains.discretisation == 'implicit'
 
     def reset(self) -> None:
@@ -176,24 +186,31 @@ class DynamicSlidingMode(SampledLaw):
     def internal(self) -> tuple[float, ...]:
         return (self.u,)
 
-    def takeover(self, u_now: float, y: float, dy: float = math.nan) -> None:
+    def takeover(self, u_now: Value, y: Value, dy: Value = math.nan) -> None:
         """Set ``u``: the next output is ``u_now`` whatever ``y`` and ``dy``."""
-        self.u = float(u_now)
+        self.u = as_value(u_now)
 
-    def surface(self, y: float, dy: float) -> float:
+    def surface(self, y: Value, dy: Value) -> Value:
         """``s = u + m1 dy + m2 y`` with the current ``u``."""
         return self.u + self._m1 * dy + self._m2 * y
 
-    def step(self, y: float, dy: float = math.nan) -> float:
-        if not math.isfinite(dy):
+    def step(self, y: Value, dy: Value = math.nan) -> Value:
+        if isinstance(dy, float) and not math.isfinite(dy):    # per run in a batch: NaN gives NaN
             _refuse_dy(dy, 'dsm')
         u = self.u
         s = u + self._m1 * dy + self._m2 * y
+        if u.__class__ is float and s.__class__ is not float and isinstance(s, np.ndarray):
+            u = np.full(s.shape, u)       # the first batch step: the state from reset, per run
         if self._implicit:
             x = s / (self._W * self.dt)
-            sign_s = x if -1.0 < x < 1.0 else (1.0 if x > 0.0 else -1.0)
-        else:
+            if x.__class__ is float or not isinstance(x, np.ndarray):    # a float first, without a call
+                sign_s = x if -1.0 < x < 1.0 else (1.0 if x > 0.0 else -1.0)
+            else:
+                sign_s = _saturated(x)
+        elif s.__class__ is float or not isinstance(s, np.ndarray):    # sign(s): a call costs a quarter of the step
             sign_s = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+        else:
+            sign_s = np.sign(s)
         self.u = u + self.dt * (-self._W * sign_s - self._m1b * u - self._m2 * dy)
         return u
 
@@ -201,16 +218,22 @@ class DynamicSlidingMode(SampledLaw):
 # --------------------------------------------------------------------------- terminal surface
 
 
-def terminal_surface(e: float, de: float, c: float, a: int, b: int, eps: float) -> float:
+def terminal_surface(e: Value, de: Value, c: Value, a: int, b: int, eps: Value) -> Value:
     """``s = e' + c |e|^(a/b) sign(e)`` (eq. 3.27), linear ``e' + c eps^(a/b - 1) e`` for ``|e| < eps``.
 
     Continuous in ``e``; finite at ``e = 0`` for any ``eps >= 0`` (see the module docstring).
+    ``e``, ``de``, ``c``, ``eps`` (and ``a``, ``b``) may be per-run arrays ``(B,)``.
     """
     r = a / b
     ae = abs(e)
-    if ae < eps:
-        return de + c * eps ** (r - 1.0) * e
-    return de + c * math.copysign(ae ** r, e)
+    inside = ae < eps
+    if inside.__class__ is bool or not isinstance(inside, np.ndarray):
+        if inside:
+            return de + c * eps ** (r - 1.0) * e
+        return de + c * math.copysign(ae ** r, e)
+    with np.errstate(divide='ignore', invalid='ignore'):    # eps = 0 in some run: never inside there
+        linear = de + c * eps ** (r - 1.0) * e
+    return np.where(inside, linear, de + c * np.copysign(ae ** r, e))
 
 
 def _odd_positive(n: int) -> bool:
@@ -260,38 +283,55 @@ class TerminalSurfaceSMC(SampledLaw):
     derivative_required = True   # no fallback on sampled increments: NaN is refused
 
     def set_gains(self, gains: TerminalGains) -> None:
-        """Change gains between samples (cached as plain floats for :meth:`step`)."""
+        """Change gains between samples (cached for :meth:`step`; numeric gains may be arrays
+        ``(B,)``, one value per run of a batch)."""
         super().set_gains(gains)
-        self._c = float(gains.c)
+        self._c = as_value(gains.c)
         self._r = gains.a / gains.b
-        self._eps = float(gains.eps)
+        self._eps = as_value(gains.eps)
         self._lin = self._c * self._eps ** (self._r - 1.0)     # c eps^(r-1), slope inside eps
-        self._K = float(gains.K)
-        self._inv_delta = 1.0 / gains.delta if gains.delta > 0 else 0.0
+        self._K = as_value(gains.K)
+        self._inv_delta = where(gains.delta > 0, 1.0 / where(gains.delta > 0, gains.delta, 1.0), 0.0)
+        self._layer = bool(np.any(gains.delta > 0)) if is_batch(gains.delta) else gains.delta > 0
         self._slope = bool(gains.slope_term)
 
-    def takeover(self, u_now: float, y: float, dy: float = math.nan) -> None:
+    def takeover(self, u_now: Value, y: Value, dy: Value = math.nan) -> None:
         """No-op: the law is memoryless and its next output is ``-K sat(s/delta)`` regardless."""
 
-    def surface(self, y: float, dy: float) -> float:
+    def surface(self, y: Value, dy: Value) -> Value:
         return terminal_surface(y, dy, self._c, self.gains.a, self.gains.b, self._eps)
 
-    def step(self, y: float, dy: float = math.nan) -> float:
-        if not math.isfinite(dy):
+    def step(self, y: Value, dy: Value = math.nan) -> Value:
+        if isinstance(dy, float) and not math.isfinite(dy):    # per run in a batch: NaN gives NaN
             _refuse_dy(dy, 'terminal_smc')
         ae = abs(y)
-        if ae < self._eps:
-            s = dy + self._lin * y
-            slope = self._lin
-        else:
+        inside = ae < self._eps
+        if inside.__class__ is bool or not isinstance(inside, np.ndarray):
+            if inside:
+                s = dy + self._lin * y
+                slope = self._lin
+            else:
+                p = ae ** self._r
+                s = dy + self._c * (p if y > 0.0 else -p)
+                slope = self._c * self._r * p / ae
+        else:   # a batch: both pieces, then each run's (ae = 0 only inside, where its slope is not used)
             p = ae ** self._r
-            s = dy + self._c * (p if y > 0.0 else -p)
-            slope = self._c * self._r * p / ae
-        if self._inv_delta:
+            s = np.where(inside, dy + self._lin * y, dy + self._c * np.where(y > 0.0, p, -p))
+            with np.errstate(divide='ignore', invalid='ignore'):
+                slope = np.where(inside, self._lin, self._c * self._r * p / ae)
+        if self._layer:
             x = s * self._inv_delta
-            u = -self._K * (x if -1.0 < x < 1.0 else (1.0 if x > 0.0 else -1.0))
+            if x.__class__ is float or not isinstance(x, np.ndarray):
+                switch = x if -1.0 < x < 1.0 else (1.0 if x > 0.0 else -1.0)
+            else:
+                switch = _saturated(x)
+                if isinstance(self._inv_delta, np.ndarray):   # runs without a layer: sign(s)
+                    switch = np.where(self._inv_delta > 0, switch, np.sign(s))
+        elif s.__class__ is float or not isinstance(s, np.ndarray):
+            switch = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
         else:
-            u = -self._K * (1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0))
+            switch = np.sign(s)
+        u = -self._K * switch
         if self._slope:
-            u -= slope * dy
+            u = u - slope * dy
         return u

@@ -51,7 +51,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from hosm_ros.control.law import GAIN_BOUND, SampledLaw
+from plant_sim.arrays import Value, as_value, is_batch, isfinite, maximum, where
 from plant_sim.schema import Constraint, Schema, param
 
 
@@ -101,28 +104,30 @@ class PID(SampledLaw):
     needs_derivative = False
 
     def set_gains(self, gains: PIDGains) -> None:
-        """Change gains between samples; the state carries over (the integral term too)."""
+        """Change gains between samples; the state carries over (the integral term too).
+        Numeric gains may be arrays ``(B,)``, one value per run of a batch."""
         super().set_gains(gains)
         self.needs_derivative = gains.derivative == 'measured'
-        self._kp, self._ki, self._kd = float(gains.kp), float(gains.ki), float(gains.kd)
-        self._tf = float(gains.tf)
+        self._kp, self._ki, self._kd = as_value(gains.kp), as_value(gains.ki), as_value(gains.kd)
+        self._tf = as_value(gains.tf)
         self._measured = self.needs_derivative
-        if gains.output_min == gains.output_max == 0.0:
-            self._lo, self._hi = -math.inf, math.inf
-        else:
-            self._lo, self._hi = float(gains.output_min), float(gains.output_max)
+        free = (gains.output_min == 0.0) & (gains.output_max == 0.0)    # both 0: no limit
+        self._lo = where(free, -math.inf, as_value(gains.output_min))
+        self._hi = where(free, math.inf, as_value(gains.output_max))
+        self._limited = not bool(free.all() if is_batch(free) else free)
+        self._limits_vary = is_batch(self._lo) or is_batch(self._hi)
         self._aw = ('none', 'clamping', 'back_calculation').index(gains.anti_windup)
-        self._inv_tt = 1.0 / max(self.tracking_time(), self.dt)
+        self._inv_tt = 1.0 / maximum(self.tracking_time(), self.dt)
 
-    def tracking_time(self) -> float:
+    def tracking_time(self) -> Value:
         """The back-calculation time constant ``Tt`` in use (before the ``>= dt`` floor)."""
         g = self.gains
-        if g.tt > 0:
-            return g.tt
-        if g.kp <= 0 or g.ki <= 0:
-            return self.dt
-        ti = g.kp / g.ki
-        return math.sqrt(ti * g.kd / g.kp) if g.kd > 0 else ti
+        no_pi = (g.kp <= 0) | (g.ki <= 0)
+        kp, ki = where(no_pi, 1.0, g.kp), where(no_pi, 1.0, g.ki)    # 1: placeholders where there is no PI
+        ti = kp / ki
+        root = ti * where(g.kd > 0, g.kd, 0.0) / kp
+        rule = where(g.kd > 0, np.sqrt(root) if is_batch(root) else math.sqrt(root), ti)
+        return where(g.tt > 0, g.tt, where(no_pi, self.dt, rule))
 
     def reset(self) -> None:
         self.integral = 0.0
@@ -132,31 +137,48 @@ class PID(SampledLaw):
     def internal(self) -> tuple[float, ...]:
         return (self.integral, self.d, self.e_prev)
 
-    def takeover(self, u_now: float, y: float, dy: float = math.nan) -> None:
+    def takeover(self, u_now: Value, y: Value, dy: Value = math.nan) -> None:
         """Set the state so that the next ``step(y, dy)`` returns ``u_now`` (within the limits)."""
-        e = -float(y)
-        de = -float(dy) if math.isfinite(dy) else 0.0
+        e = -as_value(y)
+        de = where(isfinite(dy), -as_value(dy), 0.0)
         # the filter's next value is de: d[k] = (tf de + e - (e - dt de)) / (tf + dt) = de
         self.d = de
         self.e_prev = e - self.dt * de
-        self.integral = float(u_now) - self._kp * e - self._kd * de
+        self.integral = as_value(u_now) - self._kp * e - self._kd * de
 
-    def step(self, y: float, dy: float = math.nan) -> float:
+    def step(self, y: Value, dy: Value = math.nan) -> Value:
         e = -y
         prev = self.e_prev
-        if prev == prev:   # not NaN: a previous sample exists
-            self.d = d = (self._tf * self.d + e - prev) / (self._tf + self.dt)
+        known = prev == prev    # a previous sample exists (not NaN)
+        d = (self._tf * self.d + e - prev) / (self._tf + self.dt)
+        if known.__class__ is bool or not isinstance(known, np.ndarray):    # a float first, without a call
+            self.d = d = d if known else 0.0
         else:
-            self.d = d = 0.0
+            self.d = d = np.where(known, d, 0.0)
         self.e_prev = e
-        if self._measured and dy == dy:
-            d = -dy
+        if self._measured:
+            given = dy == dy
+            if given.__class__ is bool or not isinstance(given, np.ndarray):
+                d = -dy if given else d
+            else:
+                d = np.where(given, -dy, d)
         v = self._kp * e + self.integral + self._kd * d
-        u = self._lo if v < self._lo else (self._hi if v > self._hi else v)
+        if self._limited:
+            lo, hi = self._lo, self._hi
+            if self._limits_vary or v.__class__ is not float and isinstance(v, np.ndarray):
+                u = np.where(v < lo, lo, np.where(v > hi, hi, v))
+            else:
+                u = lo if v < lo else (hi if v > hi else v)
+        else:
+            u = v
         rate = self._ki * e
         if self._aw == 2:
-            rate += (u - v) * self._inv_tt
-        elif self._aw == 1 and u != v and rate * (u - v) < 0.0:
-            rate = 0.0
-        self.integral += self.dt * rate
+            rate = rate + (u - v) * self._inv_tt
+        elif self._aw == 1 and self._limited:     # hold while the increment would push further into the limit
+            held = u != v
+            if held.__class__ is not bool and isinstance(held, np.ndarray):
+                rate = np.where(held & (rate * (u - v) < 0.0), 0.0, rate)
+            elif held and rate * (u - v) < 0.0:
+                rate = 0.0
+        self.integral = self.integral + self.dt * rate
         return u

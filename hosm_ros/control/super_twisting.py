@@ -107,7 +107,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from hosm_ros.control.law import GAIN_BOUND, SampledLaw
+from plant_sim.arrays import Value, as_value, is_batch, minimum, sign, where
 from plant_sim.schema import Constraint, Schema, param
 
 FORMS = ('bounded', 'simplified', 'genset')
@@ -199,13 +202,20 @@ class SuperTwistingLaw(SampledLaw):
     needs_derivative = False   # s only
 
     def set_gains(self, gains: SuperTwistingGains) -> None:
-        """Change gains between samples; the internal state carries over."""
+        """Change gains between samples; the internal state carries over. Numeric gains may
+        be arrays ``(B,)``, one value per run of a batch."""
         super().set_gains(gains)
         self._bounded = gains.st_form == 'bounded'
         self._implicit = gains.discretisation == 'implicit'
-        self._sqrt = gains.rho == 0.5
-        self._clip = gains.s0 if self._bounded and gains.s0 > 0 else math.inf
+        # the closed form for rho = 1/2 when every run has it; a batch varying rho takes Newton
+        self._sqrt = not is_batch(gains.rho) and gains.rho == 0.5
+        # clipping radius s0 of the bounded form, inf (no clipping) where s0 = 0
+        clipped = gains.s0 > 0
+        self._clipped = self._bounded and bool(clipped.any() if is_batch(clipped) else clipped)
+        self._clip = where(gains.s0 > 0, gains.s0, math.inf) if self._clipped else math.inf
+        self._clip_runs = is_batch(self._clip)
         self._L = gains.L if gains.st_form == 'genset' else 0.0
+        self._dtW = self.dt * gains.W
 
     def reset(self) -> None:
         self.u1 = 0.0
@@ -215,77 +225,132 @@ class SuperTwistingLaw(SampledLaw):
     def internal(self) -> tuple[float, ...]:
         return (self.u1, self.s_prev, self.u_prev)
 
-    def _phi(self, a: float) -> float:
+    def _phi(self, a: Value) -> Value:
         """``|s|^rho`` for ``a = |s|``, clipped at ``s0``."""
-        if a > self._clip:
-            a = self._clip
-        return math.sqrt(a) if self._sqrt else a ** self.gains.rho
+        if self._clipped:
+            clip = self._clip
+            if self._clip_runs or (a.__class__ is not float and isinstance(a, np.ndarray)):
+                a = np.minimum(a, clip)
+            elif a > clip:
+                a = clip
+        if self._sqrt:
+            return math.sqrt(a) if a.__class__ is float or not isinstance(a, np.ndarray) else np.sqrt(a)
+        return a ** self.gains.rho
 
-    def takeover(self, u_now: float, y: float, dy: float = math.nan) -> None:
+    def takeover(self, u_now: Value, y: Value, dy: Value = math.nan) -> None:
         """Set ``u1`` so that the next output for measurement ``y`` equals ``u_now``."""
-        g, u_now, s = self.gains, float(u_now), float(y)
+        g, u_now, s = self.gains, as_value(u_now), as_value(y)
         self.s_prev = self.u_prev = math.nan
         if self._implicit:
             s_hat = s + self.dt * g.input_gain * u_now
-            sg = 1.0 if s_hat > 0 else (-1.0 if s_hat < 0 else 0.0)
-            self.u1 = u_now + self._L * s_hat + g.lam * self._phi(abs(s_hat)) * sg + self.dt * g.W * sg
+            sg = sign(s_hat)
+            self.u1 = u_now + self._L * s_hat + g.lam * self._phi(abs(s_hat)) * sg + self._dtW * sg
         else:
-            sg = 1.0 if s > 0 else (-1.0 if s < 0 else 0.0)
+            sg = sign(s)
             self.u1 = u_now + self._L * s + g.lam * self._phi(abs(s)) * sg
 
-    def step(self, y: float, dy: float = math.nan) -> float:
+    def step(self, y: Value, dy: Value = math.nan) -> Value:
         if self._implicit:
             return self._step_implicit(y)
         g = self.gains
-        sg = 1.0 if y > 0 else (-1.0 if y < 0 else 0.0)
-        u = self.u1 - g.lam * self._phi(abs(y)) * sg - self._L * y
-        if self._bounded and abs(u) > g.U_M:
-            self.u1 -= self.dt * u
+        # sign(y); a float first and inline, without a call (one costs a quarter of the step)
+        if y.__class__ is float or not isinstance(y, np.ndarray):
+            sg = 1.0 if y > 0 else (-1.0 if y < 0 else 0.0)
         else:
-            self.u1 -= self.dt * g.W * sg
+            sg = np.sign(y)
+        u = self.u1 - g.lam * self._phi(abs(y)) * sg - self._L * y
+        if self._bounded:    # the leak u1' = -u while |u| > U_M
+            leak = abs(u) > g.U_M
+            if leak.__class__ is bool or not isinstance(leak, np.ndarray):
+                self.u1 = self.u1 - (self.dt * u if leak else self._dtW * sg)
+            else:
+                self.u1 = self.u1 - np.where(leak, self.dt * u, self._dtW * sg)
+        else:
+            self.u1 = self.u1 - self._dtW * sg
         self.s_prev, self.u_prev = y, u
         return u
 
-    def _step_implicit(self, s: float) -> float:
+    def _step_implicit(self, s: Value) -> Value:
         g, h = self.gains, self.dt
         b = g.input_gain
         hb = h * b
-        # prediction base s[k] + h f^, with f^ = (s[k] - s[k-1]) / h - b u[k-1]
-        base = s if self.s_prev != self.s_prev else 2.0 * s - self.s_prev - hb * self.u_prev
+        # prediction base s[k] + h f^, with f^ = (s[k] - s[k-1]) / h - b u[k-1] (none at the first sample)
+        prev = self.s_prev
+        known, ahead = prev == prev, 2.0 * s - prev - hb * self.u_prev
+        if known.__class__ is bool or not isinstance(known, np.ndarray):
+            base = ahead if known else s
+        else:
+            base = np.where(known, ahead, s)
         p = base + hb * self.u1
         band = h * hb * g.W
-        if -band <= p <= band:
-            u = self.u1 - p / hb
-            v = u
-        else:
-            sigma = 1.0 if p > 0 else -1.0
+        inside = abs(p) <= band
+        u = v = self.u1 - p / hb          # within the band: s^ = 0
+        batch = inside.__class__ is not bool and isinstance(inside, np.ndarray)
+        if batch or not inside:     # beyond it (a batch evaluates both and picks)
             c = abs(p) - band
+            if not batch:
+                sigma = 1.0 if p > 0 else -1.0
+            else:
+                sigma, c = np.sign(p), np.maximum(c, 0.0)
             x = self._solve(c, 1.0 + hb * self._L, hb * g.lam)
-            v = self.u1 - h * g.W * sigma
-            u = v - (self._L * x + g.lam * self._phi(x)) * sigma
-        if self._bounded and abs(u) > g.U_M:
-            v = self.u1 - h * u     # the leak, explicitly
+            v_out = self.u1 - self._dtW * sigma
+            u_out = v_out - (self._L * x + g.lam * self._phi(x)) * sigma
+            if not batch:
+                u, v = u_out, v_out
+            else:
+                u, v = np.where(inside, u, u_out), np.where(inside, v, v_out)
+        if self._bounded:     # the leak, explicitly
+            leak = abs(u) > g.U_M
+            if leak.__class__ is bool or not isinstance(leak, np.ndarray):
+                v = self.u1 - h * u if leak else v
+            else:
+                v = np.where(leak, self.u1 - h * u, v)
         self.u1 = v
         self.s_prev, self.u_prev = s, u
         return u
 
-    def _solve(self, c: float, a1: float, a2: float) -> float:
-        """The root ``x >= 0`` of ``a1 x + a2 min(x, s0)^rho = c`` (``c > 0``)."""
-        clip, rho = self._clip, self.gains.rho
-        if clip < math.inf and a1 * clip + a2 * clip ** rho <= c:
-            return (c - a2 * clip ** rho) / a1
+    def _solve(self, c: Value, a1: Value, a2: Value) -> Value:
+        """The root ``x >= 0`` of ``a1 x + a2 min(x, s0)^rho = c`` (``c >= 0``)."""
+        rho = self.gains.rho
+        if self._clipped:     # beyond s0 the root is that of the linear equation
+            clip = self._clip
+            cap = a2 * clip ** rho
+            linear = a1 * clip + cap <= c
+            if linear.__class__ is bool or not isinstance(linear, np.ndarray):
+                if linear:
+                    return (c - cap) / a1
+            elif linear.all():
+                return (c - cap) / a1
         if self._sqrt:
-            z = 2.0 * c / (a2 + math.sqrt(a2 * a2 + 4.0 * a1 * c))
-            return z * z
-        # g(x) = a1 x + a2 x^rho - c is increasing and concave: Newton from a point below
-        # the root climbs monotonically to it.
-        x = min(c / (2.0 * a1), (c / (2.0 * a2)) ** (1.0 / rho))
-        if not x > 0:
-            return 0.0
-        for _ in range(60):
-            xr = x ** rho
-            step = (a1 * x + a2 * xr - c) / (a1 + a2 * rho * xr / x)
-            x -= step
-            if -step <= 1e-15 * x:
-                break
+            d = a2 * a2 + 4.0 * a1 * c
+            z = 2.0 * c / (a2 + (math.sqrt(d) if d.__class__ is float or not isinstance(d, np.ndarray) else np.sqrt(d)))
+            x = z * z
+        else:
+            x = _newton(c, a1, a2, rho)
+        if self._clipped and linear.__class__ is not bool and isinstance(linear, np.ndarray):
+            x = np.where(linear, (c - cap) / a1, x)
         return x
+
+
+def _newton(c: Value, a1: Value, a2: Value, rho: Value) -> Value:
+    """The root of ``g(x) = a1 x + a2 x^rho - c`` for ``0 < rho < 1``: ``g`` is increasing and
+    concave, so Newton from a point below the root climbs monotonically to it. In a batch the
+    runs that have converged stay where they are while the others iterate."""
+    x = minimum(c / (2.0 * a1), (c / (2.0 * a2)) ** (1.0 / rho))
+    batch = is_batch(x)
+    live = x > 0
+    if not (live.any() if batch else live):
+        return np.where(live, x, 0.0) if batch else 0.0
+    done = ~live if batch else False
+    if batch:
+        x = np.where(live, x, 1.0)     # a placeholder where there is nothing to solve
+    for _ in range(60):
+        xr = x ** rho
+        step = (a1 * x + a2 * xr - c) / (a1 + a2 * rho * xr / x)
+        if batch:
+            step[done] = 0.0
+        x = x - step
+        done = done | (-step <= 1e-15 * x)
+        if done.all() if batch else done:
+            break
+    return np.where(live, x, 0.0) if batch else x
