@@ -73,6 +73,7 @@ def _grid_map(ax, plan: Plan, rows: Sequence[Mapping[str, Any]], column: str) ->
             if plan.draws:
                 ax.annotate(f'{share[i, j]:.0%}', (x[j], y[i]), fontsize=6, color='red', xytext=(3, 3),
                             textcoords='offset points')
+    ax.grid(False)   # the cells are the grid
     ax.set_xlabel(b.target.label)
     ax.set_ylabel(a.target.label)
     ax.plot([], [], 'x', color='red', label='not converged' + (' in every draw' if plan.draws else ''))

@@ -107,3 +107,16 @@ def test_a_dask_local_cluster_gives_the_local_table_bit_for_bit(grid):
         on_dask = runner.run(plan, 'motor_position', chunk=3, scheduler=cluster.scheduler_address, transfer=transfer)
     assert _bits(on_dask) == _bits(rows)
     assert transfer.chunks == 2 and 0 < transfer.sent < 10_000 and 0 < transfer.returned < 10_000
+
+
+def test_the_figure_of_a_one_axis_grid_is_a_curve_of_the_metric(tmp_path):
+    from hosm_ros.sweep import figures
+    scn = offline.load('motor_position')
+    plan = spec.plan(scn, ['controller:k=0.2,0.6,1.0'], duration=0.1)
+    rows = runner.run(plan, 'motor_position', workers=1)
+    path = figures.sweep_figure(plan, rows, plan.tracked, 'theta.iae', tmp_path / 'curve.png')
+    assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    with pytest.raises(figures.FigureError, match="--metric 'iea' is no figure of merit"):
+        figures.metric_column('iea', plan.tracked, ['theta.iae'])
+    assert figures.metric_column('iae', ('h1', 'h2'), ['h1.iae', 'h2.iae']) == 'h1.iae'
+    assert figures.metric_column('h2.iae', ('h1', 'h2'), ['h1.iae', 'h2.iae']) == 'h2.iae'
