@@ -340,7 +340,7 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
             u = _rows(step.u, count)
             bad = alive & ~np.all(np.isfinite(u), axis=0)
             for j in np.flatnonzero(bad):
-                reasons[j] = f'step {sim.k}: non-finite command {list(u[:, j])}'
+                reasons[j] = f'step {sim.k}: non-finite command {u[:, j].tolist()}'
             alive &= ~bad
             if not alive.any():
                 break

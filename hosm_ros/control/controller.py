@@ -529,8 +529,11 @@ class Controller:
                 msg = f'{name} is given (non-zero) in some runs and not in others: a batch shares the output stage'
                 raise SchemaError(msg)
         try:
-            tracking = stack_params([TRACKING_SCHEMA.build(Tracking, v) for v in full])
-            output = stack_params([OUTPUT_SCHEMA.build(OutputStage, v) for v in full])
+            # the per-channel numbers stepping uses (directions, limits, starts) are set per
+            # channel below, so a run may give one value where another gives one per channel
+            per_channel = {'control_direction': (1.0,), 'u_min': (), 'u_max': (), 'initial_command': ()}
+            tracking = stack_params([TRACKING_SCHEMA.build(Tracking, {**v, **per_channel}) for v in full])
+            output = stack_params([OUTPUT_SCHEMA.build(OutputStage, {**v, **per_channel}) for v in full])
             gains = [stack_params([self._law_type.schema.build(self._law_type.Gains, self._law_values(v, i))
                                    for v in full]) for i in range(len(full[0]['tracked_outputs']))]
         except ModelError as exc:

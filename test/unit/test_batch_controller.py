@@ -73,3 +73,138 @@ def test_a_fault_in_one_run_leaves_the_others_alone():
     batch = expr([np.array([0.0, 2.0, 4.0]), np.array([1.0, -1.0, 9.0])])
     assert math.isnan(batch[0]) and math.isnan(batch[1])
     assert batch[2] == 0.25 + 3.0
+
+
+# -- the controller ---------------------------------------------------------------------------
+
+import pytest   # noqa: E402
+
+from hosm_ros.control.controller import LAWS, Controller, law_class   # noqa: E402
+from plant_sim.schema import SchemaError   # noqa: E402
+
+OUTPUTS = ('theta', 'omega')
+STEPS = 300
+DT = 1e-3
+
+
+def _outputs(runs: int, steps: int = STEPS) -> np.ndarray:
+    """Outputs (steps, 2, runs): a damped swing of a different amplitude and phase per run,
+    theta and its derivative omega, so that s crosses zero and every law switches."""
+    t = np.arange(steps)[:, None] * DT
+    amp, phase = 1.0 + 0.3 * np.arange(runs), 0.7 * np.arange(runs)
+    theta = amp * np.exp(-2.0 * t) * np.sin(12.0 * t + phase)
+    omega = np.gradient(theta, DT, axis=0)
+    return np.stack([theta, omega], axis=1)
+
+
+def _varied_gain(algorithm: str, base: dict) -> dict:
+    """The first of the law's real gains that accepts being 5 % larger, given 5 % larger."""
+    probe = Controller(algorithm, base, dt=DT)
+    for name, spec in law_class(algorithm).schema.specs.items():
+        if spec.kind != 'double':
+            continue
+        change = {name: [v * 1.05 + (0.01 if v == 0 else 0.0) for v in probe.values[name]]}
+        if not probe.check({**base, **change}):
+            return change
+    raise AssertionError(f'{algorithm}: no gain accepts a 5 % change')
+
+
+def _compare(algorithm: str, runs: list[dict], y: np.ndarray | None = None, dt: float = DT) -> None:
+    """A controller configured with ``runs`` steps ``y`` to what one controller per run gives."""
+    y = _outputs(len(runs)) if y is None else y
+    batch = Controller(algorithm, dt=dt)
+    batch.configure_runs(runs)
+    batch.reset()
+    singles = []
+    for values in runs:
+        single = Controller(algorithm, values, dt=dt)
+        singles.append(single)
+    for k in range(len(y)):
+        got = batch.step(k * dt, y[k], OUTPUTS)
+        for j, single in enumerate(singles):
+            want = single.step(k * dt, y[k][:, j], OUTPUTS)
+            for field in ('u', 's', 'reference', 'error'):
+                a = np.array(getattr(want, field), dtype=float)
+                b = np.array([np.broadcast_to(v, (len(runs),))[j] for v in getattr(got, field)])
+                ok = (np.isnan(a) & np.isnan(b)) | (np.abs(a - b) <= 1e-12 * (1.0 + np.abs(a)))
+                assert ok.all(), (algorithm, k, j, field, a, b)
+
+
+ALGORITHMS = sorted(name for name in LAWS if name != 'mvem_dsm')   # mvem_dsm: the MVEM's outputs, see offline
+
+
+@pytest.mark.parametrize('algorithm', ALGORITHMS)
+def test_every_algorithm_in_batch_equals_single_runs(algorithm):
+    base = {'derivative_source': 'measured', 'surface_derivatives': ['5*omega']} \
+        if LAWS[algorithm].needs_derivative else {}
+    runs = [base, {**base, **_varied_gain(algorithm, base)},
+            {**base, 'reference': [0.2], 'u_max': [0.25], 'u_min': [-0.3]}]
+    _compare(algorithm, runs)
+
+
+@pytest.mark.parametrize('algorithm', ['twisting', 'prescribed', 'dsm', 'super_twisting'])
+def test_differentiated_and_differenced_derivatives_in_batch(algorithm):
+    runs = [{}, _varied_gain(algorithm, {}), {'reference': [-0.1]}]
+    _compare(algorithm, runs)
+    if not getattr(LAWS[algorithm], 'derivative_required', False):
+        _compare(algorithm, [{**r, 'derivative_source': 'difference'} for r in runs])
+
+
+def test_output_stages_in_batch():
+    dynamic = {'form': 'dynamic', 'u_min': [-0.2], 'u_max': [0.2]}
+    _compare('super_twisting', [{**dynamic, 'anti_windup_gain': 5.0}, {**dynamic, 'anti_windup_gain': 20.0},
+                                {**dynamic, 'anti_windup_gain': 0.0}])
+    _compare('super_twisting', [{**dynamic, 'initial_command': [0.1]}, {**dynamic, 'initial_command': [-0.15]}])
+    _compare('super_twisting', [{'initial_command': [0.1]}, {'initial_command': [-0.15]}])   # the law's own state
+    _compare('khan', [{'equivalent_control_time': 0.05}, {'equivalent_control_time': 0.2},
+                      {'equivalent_control_time': 0.05, 'lam': [0.4]}])
+    _compare('khan', [{'equivalent_control_time': 0.05, 'initial_command': [0.3]},
+                      {'equivalent_control_time': 0.1, 'initial_command': [0.1]}])
+    _compare('khan', [{'feedforward': ['0.1*theta + 0.2']}, {'feedforward': ['0.1*theta + 0.2'], 'lam': [0.35]}])
+    _compare('khan', [{'control_direction': [1.0]}, {'control_direction': [-1.0]}])
+
+
+def test_reference_schedules_and_gain_expressions_in_batch():
+    schedule = {'reference_times': [0.05, 0.15], 'reference_values': [0.3, -0.2]}
+    for mode in ('hold', 'linear'):
+        _compare('khan', [{**schedule, 'reference_interpolation': mode},
+                          {**schedule, 'reference_interpolation': mode, 'reference_values': [0.5, 0.1]},
+                          {**schedule, 'reference_interpolation': mode, 'reference': [0.1]}])
+    rule = {'gain_expressions': ['u0 = abs(5*cos(theta) - 3)*0.05 + W', 'lam = 2*u0']}
+    _compare('khan', [rule, {**rule, 'W': [0.2]}, {**rule, 'W': [0.05]}])
+
+
+def test_two_channels_in_batch():
+    two = {'tracked_outputs': ['theta', 'omega'], 'surfaces': ['e', 'e'], 'reference': [0.0, 0.1],
+           'u0': [0.21, 0.3], 'lam': [0.3, 0.4]}
+    _compare('khan', [two, {**two, 'u0': [0.22, 0.31]}, {**two, 'reference': [0.2, -0.1], 'u_max': [0.5, 0.6]}])
+
+
+def test_a_fault_in_one_run_stays_in_that_run():
+    """NaN outputs in run 1 from step 100 and a gain expression out of range in run 2 from
+    step 200: those runs give NaN from there, the others what single runs give."""
+    rule = {'gain_expressions': ['u0 = 0.21 if t < 0.2 else W - 0.2']}
+    runs = [{**rule, 'W': [0.4]}, {**rule, 'W': [0.4]}, {**rule, 'W': [0.1]}]
+    y = _outputs(3)
+    y[100:, :, 1] = np.nan
+    _compare('khan', runs, y)
+    batch = Controller('khan', dt=DT)
+    batch.configure_runs(runs)
+    batch.reset()
+    u = np.array([batch.step(k * DT, y[k], OUTPUTS).u[0] for k in range(STEPS)])
+    assert np.isfinite(u[:, 0]).all()
+    assert np.isfinite(u[:100, 1]).all() and np.isnan(u[100:, 1]).all()
+    assert np.isfinite(u[:200, 2]).all() and np.isnan(u[200, 2])
+
+
+@pytest.mark.parametrize(('runs', 'words'), [
+    ([{'surfaces': ['e']}, {}], 'surfaces differs between the runs'),
+    ([{'reference_times': [1.0], 'reference_values': [0.1]}, {'reference_times': [2.0], 'reference_values': [0.1]}],
+     'reference_times differs'),
+    ([{'lam': [0.1]}, {}], 'run 0: lam > u0'),
+    ([{'initial_command': [0.1]}, {}], 'initial_command is given'),
+    ([], 'at least one run'),
+])
+def test_runs_one_controller_cannot_hold_are_refused(runs, words):
+    with pytest.raises(SchemaError, match=words):
+        Controller('khan', dt=DT).configure_runs(runs)

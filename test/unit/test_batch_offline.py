@@ -36,3 +36,108 @@ def test_plant_duration_override_sets_the_run_length():
 def test_unknown_override_is_refused_with_the_launch_message(overrides, words):
     with pytest.raises(OverrideError, match=words):
         simulate('motor_position', duration=0.1, overrides=overrides)
+
+
+# -- simulate_batch against simulate, scenario by scenario -----------------------------------
+
+import dataclasses   # noqa: E402 - the batch part's own imports
+import math   # noqa: E402
+
+from hosm_ros import scenario as scenario_mod   # noqa: E402
+from hosm_ros.control.controller import law_class   # noqa: E402
+from hosm_ros.offline import batch_problem, build, load, params_dir, plant_parts, simulate_batch, with_overrides   # noqa: E402
+
+#: Sim time compared (s): every scenario's start, its first set-point change or load step in most.
+SPAN = 1.5
+TOLERANCE = 1e-9
+SCENARIOS = sorted(p.stem for p in (params_dir() / 'scenarios').glob('*.yaml'))
+SINGLE = [name for name in SCENARIOS if batch_problem(load(name)) is None]
+SUPERVISED = [name for name in SCENARIOS if name not in SINGLE]
+
+
+def _runs_to_compare(name: str) -> list[dict]:
+    """The nominal run, one with the law's first gain that accepts it 3 % larger, one with the
+    plant's first non-zero real parameter that accepts it 2 % larger (each checked by building
+    the run as simulate does: the constraints, lam > u0, feasible set points)."""
+    scn = load(name)
+    _, controller, _ = build(scn)
+    runs = [{}]
+    gains = [g for g, spec in law_class(controller.algorithm).schema.specs.items() if spec.kind == 'double']
+    params = plant_parts(scn).params
+    plant = [(f.name, getattr(params, f.name)) for f in dataclasses.fields(params)
+             if type(getattr(params, f.name)) is float and getattr(params, f.name) != 0.0]
+    candidates = ([{scn.controllers[0].name: {g: [v * 1.03 for v in controller.values[g]]}} for g in gains],
+                  [{scn.plant.name: {p: v * 1.02}} for p, v in plant])
+    for options in candidates:
+        for overrides in options:
+            try:
+                build(with_overrides(scn, overrides))
+            except (ValueError, ArithmeticError):
+                continue
+            runs.append(overrides)
+            break
+    return runs
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    both_nan = np.isnan(a) & np.isnan(b)
+    return bool(np.all(both_nan | (np.abs(a - b) <= TOLERANCE * (1.0 + np.abs(a)))))
+
+
+@pytest.mark.parametrize('name', SINGLE)
+def test_batch_equals_single_runs(name):
+    runs = _runs_to_compare(name)
+    assert len(runs) == 3, runs   # a gain and a plant parameter varied
+    batch = simulate_batch(name, runs, duration=SPAN)
+    assert batch.runs == 3 and batch.x.shape[2] == 3
+    for j, overrides in enumerate(runs):
+        single = simulate(name, duration=SPAN, overrides=overrides)
+        run = batch.run(j)
+        assert (len(run.t), run.stop_reason) == (len(single.t), single.stop_reason), (j, overrides)
+        assert np.array_equal(run.t, single.t)
+        for signal in ('x', 'y', 'u', 's'):
+            assert _close(getattr(single.trajectory, signal), getattr(run.trajectory, signal)), (j, signal, overrides)
+        assert _close(single.reference, run.reference), (j, overrides)
+        assert np.all(np.isnan(batch.u[int(batch.steps[j]):, :, j]))   # nothing kept after a run's end
+
+
+@pytest.mark.parametrize('name', SUPERVISED)
+def test_supervised_scenarios_are_refused_with_the_reason(name):
+    reason = batch_problem(load(name))
+    assert 'supervisor' in reason and 'controllers' in reason
+    with pytest.raises(scenario_mod.ScenarioError, match='a batch steps one controller'):
+        simulate_batch(name, [{}, {}], duration=0.01)
+
+
+def test_a_run_that_fails_ends_alone():
+    """A gain expression out of range in one run only: that run ends at its first NaN command,
+    as simulate ends it, and the other runs go on unchanged."""
+    rule = ['u0 = 0.21 if t < 0.2 else W - 0.2']   # u0 < 0 from t = 0.2 on where W < 0.2
+    bad = {'controller': {'gain_expressions': rule, 'W': [0.1]}}
+    good = {'controller': {'gain_expressions': rule, 'W': [0.4]}}
+    batch = simulate_batch('motor_position', [good, bad, good], duration=0.5)
+    single = simulate('motor_position', duration=0.5, overrides=bad)
+    assert batch.steps.tolist() == [500, len(single.t), 500] and len(single.t) == 200
+    assert batch.stop_reason[1] == single.stop_reason and 'non-finite command' in single.stop_reason
+    assert np.array_equal(batch.u[:, :, 0], batch.u[:, :, 2])
+    assert _close(simulate('motor_position', duration=0.5, overrides=good).u, batch.run(0).u)
+
+
+def test_runs_of_different_durations_end_at_their_own():
+    batch = simulate_batch('motor_position', [{'motor_plant': {'duration': 0.3}}, {}], duration=None,
+                           signals=('u',))
+    assert batch.steps.tolist() == [300, 6000] and batch.x is None
+    assert math.isnan(batch.u[300, 0, 0]) and np.isfinite(batch.u[:, :, 1]).all()
+    with pytest.raises(ValueError, match='needs every signal'):
+        batch.run(0)
+
+
+@pytest.mark.parametrize(('runs', 'words'), [
+    ([{'controller': {'algorithm': 'pid'}}, {}], 'algorithm'),
+    ([{'controller': {'surfaces': ['e']}}, {}], 'surfaces differs between the runs'),
+    ([{'controller': {'lam': [0.1]}}], 'run 0: lam > u0'),
+    ([{'motor_plant': {'dt': 5e-4}}, {}], 'dt is shared by every run'),
+])
+def test_runs_a_batch_cannot_hold_are_refused(runs, words):
+    with pytest.raises(ValueError, match=words):
+        simulate_batch('motor_position', runs, duration=0.01)
