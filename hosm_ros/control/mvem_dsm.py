@@ -74,7 +74,10 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from hosm_ros.control.law import GAIN_BOUND, SampledLaw
+from plant_sim.arrays import Value, as_value, is_batch
 from plant_sim.mvem import SPARK_MAX, STOICHIOMETRIC_AFR, THROTTLE_MAX, MeanValueEngine
 from plant_sim.schema import Schema, param
 
@@ -97,12 +100,27 @@ class MvemGains:
                                 choices=('explicit', 'implicit'))
 
 
-def _switch(s: float, gains: MvemGains, dt: float) -> float:
-    """``sign(s)``, or with ``discretisation = implicit`` ``sat(s / (k0 dt))``."""
-    if gains.discretisation == 'implicit' and gains.k0 > 0.0:
+def _switch(s: Value, gains: MvemGains, dt: float) -> Value:
+    """``sign(s)``, or with ``discretisation = implicit`` ``sat(s / (k0 dt))`` (where ``k0 > 0``;
+    ``s`` and ``k0`` per run in a batch)."""
+    if not is_batch(s) and not is_batch(gains.k0):
+        if gains.discretisation == 'implicit' and gains.k0 > 0.0:
+            x = s / (gains.k0 * dt)
+            return x if -1.0 < x < 1.0 else (1.0 if x > 0.0 else -1.0)
+        return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+    signs = np.where(s > 0.0, 1.0, np.where(s < 0.0, -1.0, 0.0))
+    if gains.discretisation != 'implicit':
+        return signs
+    with np.errstate(all='ignore'):      # k0 = 0 in some run: the sign there
         x = s / (gains.k0 * dt)
-        return x if -1.0 < x < 1.0 else (1.0 if x > 0.0 else -1.0)
-    return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+    return np.where(gains.k0 > 0.0, np.where(abs(x) < 1.0, x, np.where(x > 0.0, 1.0, -1.0)), signs)
+
+
+def _clip(x: Value, lower: Value, upper: Value) -> Value:
+    """``min(max(x, lower), upper)``, per run in a batch (NaN stays NaN either way)."""
+    if is_batch(x) or is_batch(lower) or is_batch(upper):
+        return np.minimum(np.maximum(x, lower), upper)
+    return min(max(x, lower), upper)
 
 
 class _Core:
@@ -137,7 +155,7 @@ class _Core:
                 msg = f'mvem_dsm needs the outputs {", ".join(NEEDED)} of the mvem plant; missing {", ".join(missing)}'
                 raise ValueError(msg)
             self.names, self.index = names, {n: names.index(n) for n in NEEDED}
-        self.x = tuple(float(y[self.index[n]]) for n in NEEDED)
+        self.x = tuple(as_value(y[self.index[n]]) for n in NEEDED)   # floats, or (B,) each in a batch
 
     def _derivatives(self, i: int, value: float) -> tuple[float, float]:
         """Backward differences of channel ``i``'s demand: first and second derivative."""
@@ -179,7 +197,7 @@ class _Core:
         else:
             v = self.v[i]
         lo, hi = self._limits(i)
-        return min(max(v, lo), hi)
+        return _clip(v, lo, hi)
 
     def fuel(self, s: float, gains: MvemGains) -> float:
         m_ff, n, p, lam = self.x
@@ -191,10 +209,11 @@ class _Core:
             self.v[0] = u
             return u
         tau = model.params.sensor_time_constant
-        lam_c = max(lam + tau * (d1 - gains.K * s - gains.k0 * _switch(s, gains, self.dt)), 0.1)
+        lam_c = lam + tau * (d1 - gains.K * s - gains.k0 * _switch(s, gains, self.dt))
+        lam_c = np.maximum(lam_c, 0.1) if is_batch(lam_c) else max(lam_c, 0.1)
         fuel = (model.air_flow(n, p) / (STOICHIOMETRIC_AFR * lam_c) - m_ff) / (1.0 - model.params.film_fraction)
         lower, upper = model.input_limits()
-        self.v[0] = min(max(fuel, float(lower[0])), float(upper[0]))
+        self.v[0] = _clip(fuel, float(lower[0]), float(upper[0]))
         return self.v[0]
 
     def dynamic(self, i: int, e: float, gains: MvemGains) -> float:
@@ -220,7 +239,7 @@ class _Core:
         drift = sum((gf + v * gg) * r for gf, gg, r in zip(grad_f, grad_g, rates))
         rate = (-gains.K * s - gains.k0 * _switch(s, gains, self.dt) - gains.a * de - drift + d2) / gi
         lo, hi = self._limits(i)
-        self.v[i] = min(max(v + self.dt * rate, lo), hi)
+        self.v[i] = _clip(v + self.dt * rate, lo, hi)
         if exact is not None:
             return exact
         theta_mbt = model.mbt_spark(n, p)
@@ -266,7 +285,7 @@ class MvemSlidingMode(SampledLaw):
 
     def takeover(self, u_now: float, y: float, dy: float = math.nan) -> None:
         """The next command of this channel is ``u_now``; the virtual input continues from it."""
-        self._core.pending[self.index] = float(u_now)
+        self._core.pending[self.index] = as_value(u_now)
 
     def step(self, y: float, dy: float = math.nan) -> float:
         if self.index == 0:

@@ -14,8 +14,11 @@ import math
 import numpy as np
 import pytest
 
-from hosm_ros.control import PID, DynamicSlidingMode, LevantDifferentiator, SuperTwistingLaw, TerminalSurfaceSMC
+from hosm_ros.control import (PID, DynamicSlidingMode, LevantDifferentiator, MvemSlidingMode, SuperTwistingLaw,
+                              TerminalSurfaceSMC)
+from hosm_ros.control.mvem_dsm import MvemGains
 from plant_sim.batch import stack_params
+from plant_sim.mvem import MeanValueEngine
 
 K = 500       # samples
 NAN_RUN, NAN_AT = 4, 260     # the run, and the sample, whose input is NaN
@@ -259,3 +262,48 @@ def test_takeover_per_run_sets_the_next_output():
                 PID(PID.Gains(kp=2.0, ki=1.0, kd=0.1)), DynamicSlidingMode()):
         law.takeover(u_now, s, np.zeros(4))
         np.testing.assert_allclose(law.step(s, np.zeros(4)), u_now, rtol=1e-12, atol=1e-15)
+
+
+def _mvem_channels(gains: list):
+    """The three channels of one mvem_dsm law (fuel, spark, throttle), each with its gains."""
+    law = MvemSlidingMode(gains[0], dt=1e-3)
+    channels = [law, law.channel(1), law.channel(2)]
+    for ch, g in zip(channels, gains):
+        ch.set_gains(g)
+    return channels
+
+
+def test_mvem_dsm_batch_equals_single_runs():
+    """Four runs with different gains per channel, measured outputs near the operating point
+    (one with a NaN pressure sample), the errors to demands that move, 300 samples."""
+    engine = MeanValueEngine()
+    x0 = engine.initial_state()
+    names = engine.output_names
+    rng = np.random.default_rng(6)
+    runs, n = 4, 300
+    t = np.arange(n) * 1e-3
+    x = np.repeat(x0[:, None, None], runs, axis=2).repeat(n, axis=1)     # (4, n, runs)
+    x[1] += 0.01 * np.sin(3 * t)[:, None] + 0.002 * rng.standard_normal((n, runs))
+    x[2] += 0.005 * np.cos(2 * t)[:, None] + 0.001 * rng.standard_normal((n, runs))
+    x[3] += 0.01 * rng.standard_normal((n, runs))
+    x[2, 150, 3] = math.nan
+    demand = np.stack([np.ones(n), 1.5 + 0.05 * np.sin(t), 0.9 + 0.02 * np.sin(1.5 * t)])   # lam, n, p
+    errors = x[[3, 1, 2]] - demand[:, :, None]                                             # (3, n, runs)
+    per_channel = [dict(K=[20.0, 15.0, 25.0, 20.0], k0=[0.2, 0.5, 0.0, 1.0], a=[29.0] * 4),
+                   dict(K=[225.0, 100.0, 300.0, 225.0], k0=[5.0, 2.0, 8.0, 0.0], a=[29.0, 20.0, 35.0, 29.0]),
+                   dict(K=[225.0, 150.0, 250.0, 200.0], k0=[5.0, 3.0, 1.0, 5.0], a=[29.0, 25.0, 30.0, 40.0])]
+    for discretisation in ('explicit', 'implicit'):
+        gains = [[MvemGains(discretisation=discretisation, **{k: v[r] for k, v in c.items()}) for c in per_channel]
+                 for r in range(runs)]
+        batch = _mvem_channels([stack_params([gains[r][i] for r in range(runs)]) for i in range(3)])
+        singles = [_mvem_channels(gains[r]) for r in range(runs)]
+        for k in range(n):
+            y = np.stack([engine.h(x[:, k, r]) for r in range(runs)], axis=1)
+            batch[0].observe(t[k], y, names)
+            u = np.array([ch.step(errors[i, k]) for i, ch in enumerate(batch)])
+            for r, channels in enumerate(singles):
+                channels[0].observe(t[k], y[:, r], names)
+                u1 = [ch.step(float(errors[i, k, r])) for i, ch in enumerate(channels)]
+                if r == 3 and k >= 150:
+                    continue     # the NaN run: not compared from its NaN sample
+                np.testing.assert_allclose(u[:, r], u1, rtol=1e-12, atol=1e-15, err_msg=f'run {r} sample {k}')
