@@ -95,6 +95,24 @@ def _check_numbers(args: argparse.Namespace) -> None:
             fail(VERB, f'{option} must be at least 1, not {value}')
 
 
+def _check_scheduler(address: str | None) -> None:
+    """Refuse a scheduler address Dask cannot use, or a missing Dask, before any run."""
+    if address is None:
+        return
+    try:
+        from distributed.comm import registry
+        from distributed.comm.addressing import parse_address
+    except ImportError:
+        fail(VERB, '--scheduler needs dask.distributed: pip install dask distributed (see requirements.txt)')
+    try:
+        scheme, location = parse_address(address)
+        registry.get_backend(scheme)
+    except ValueError as exc:
+        fail(VERB, f'--scheduler {address}: {exc}')
+    if not location:
+        fail(VERB, f'--scheduler {address}: no host, e.g. tcp://HOST:8786')
+
+
 def main(args: argparse.Namespace) -> int:
     from hosm_ros.cli.progress import Progress
     from hosm_ros.scenario import ScenarioError
@@ -102,6 +120,7 @@ def main(args: argparse.Namespace) -> int:
     from plant_sim.schema import SchemaError
     from hosm_ros.sweep import figures, figures_of_merit, runner, spec, table
     _check_numbers(args)
+    _check_scheduler(args.scheduler)
     scn, path = _scenario(args.scenario)
     out = args.out or Path(f'{scn.name}_sweep.parquet')
     try:

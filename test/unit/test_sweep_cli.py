@@ -47,6 +47,7 @@ def test_a_monte_carlo_sweep_draws_its_histograms(tmp_path, capsys):
     (['--grid', 'controller:lam=0.3,0.5', '--out', 'table.xlsx'], 'the table is .parquet or .csv'),
     (['--grid', 'controller:lam=0.3,0.5', '--metric', 'iea'], "--metric 'iea' is no figure of merit"),
     (['--grid', 'controller:lam=0.3,0.5', '--workers', '0'], '--workers must be at least 1'),
+    (['--grid', 'controller:lam=0.3,0.5', '--scheduler', 'bogus://x:1'], "unknown address scheme 'bogus'"),
     (['--set', 'controller:lam=0.1'], 'with these --set values cannot run: lam > u0'),
 ])
 def test_bad_specifications_are_refused_in_one_line_before_any_run(tmp_path, capsys, monkeypatch, argv, says):
