@@ -89,6 +89,13 @@ def _scenario(name: str):
         fail(VERB, str(exc))
 
 
+def _worker_name(name: str, path: Path) -> str:
+    """How the workers find the scenario: a suite scenario by name (a cluster's workers have
+    their own installed copy), a scenario file by its absolute path."""
+    looks_like_path = Path(name).suffix in ('.yaml', '.yml') or len(Path(name).parts) > 1
+    return str(path.resolve()) if looks_like_path else name
+
+
 def _check_numbers(args: argparse.Namespace) -> None:
     for option, value in (('--workers', args.workers), ('--chunk', args.chunk)):
         if value is not None and value < 1:
@@ -140,8 +147,8 @@ def main(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     with Progress(f'sweep {scn.name}', unit='run') as progress:
         try:
-            rows = runner.run(plan, str(path), chunk=args.chunk or runner.CHUNK, workers=args.workers,
-                              scheduler=args.scheduler, progress=progress, transfer=transfer)
+            rows = runner.run(plan, _worker_name(args.scenario, path), chunk=args.chunk or runner.CHUNK,
+                              workers=args.workers, scheduler=args.scheduler, progress=progress, transfer=transfer)
         except OSError as exc:
             if args.scheduler is None:
                 raise

@@ -64,3 +64,14 @@ def test_bad_specifications_are_refused_in_one_line_before_any_run(tmp_path, cap
 def test_an_unknown_scenario_is_refused_with_close_matches(capsys):
     assert main.main(['sweep', 'motor_positon', '--grid', 'controller:lam=0.3,0.5']) == 1
     assert "no scenario 'motor_positon' (did you mean 'motor_position'" in capsys.readouterr().err
+
+
+def test_a_scenario_file_outside_the_suite_is_swept_by_its_path(tmp_path, capsys, monkeypatch):
+    from hosm_ros import offline
+    source = offline.params_dir() / 'scenarios' / 'motor_position.yaml'
+    (tmp_path / 'mine.yaml').write_text(source.read_text(encoding='utf-8'), encoding='utf-8')
+    monkeypatch.chdir(tmp_path)
+    code = main.main(['sweep', 'mine.yaml', '--grid', 'controller:k=0.3,0.5', '--duration', '0.1', '--workers', '2',
+                      '--chunk', '1', '--out', 'mine.csv'])
+    assert code == 0, capsys.readouterr().err
+    assert table.read(tmp_path / 'mine.csv').to_pydict()['controller:k'] == [0.3, 0.5]
