@@ -40,7 +40,8 @@ def metric_column(metric: str | None, tracked: Sequence[str], columns: Sequence[
         return f'{tracked[0]}.iae'
     name = metric if metric in columns else f'{tracked[0]}.{metric}'
     if name not in columns:
-        msg = f'--metric {metric!r} is no figure of merit{did_you_mean(metric, columns)}; they are: {", ".join(columns)}'
+        msg = (f'--metric {metric!r} is no figure of merit{did_you_mean(metric, columns)}; '
+               f'they are: {", ".join(columns)}')
         raise FigureError(msg)
     return name
 
