@@ -37,7 +37,9 @@ One run or a batch (``hosm_ros.control.law``): ``y``, ``dy`` and the numeric gai
 or arrays ``(B,)``; the forms are the same in every run. The state (``u``, ``y_prev``, the
 peak detector's ``s_M`` and ``direction``) starts as floats and becomes ``(B,)`` at the first
 batch step, so each run keeps its own previous sample and last extremum, and a run whose
-``dy`` is NaN takes its own sampled increment while the others use theirs.
+``dy`` is NaN takes its own sampled increment while the others use theirs. ``y_prev`` keeps
+``y * 1.0``: the float itself on one run, a copy of a batch's array (its caller may reuse the
+buffer).
 """
 
 from __future__ import annotations
@@ -171,7 +173,7 @@ class Twisting(_ControlAndLastSample):
     def takeover(self, u_now: float, y: float, dy: float = math.nan) -> None:
         """Integrated: ``u = u_now``. Direct: the nearest branch (see the class docstring)."""
         g = self.gains
-        y = as_value(y)
+        y = as_value(y) * 1.0
         self.y_prev = y
         if g.twisting_form == 'integrated':
             self.u = as_value(u_now)
@@ -183,7 +185,7 @@ class Twisting(_ControlAndLastSample):
     def step(self, y: float, dy: float = math.nan) -> float:
         g = self.gains
         prev = self.y_prev
-        self.y_prev = y
+        self.y_prev = y * 1.0
         dy = slope(dy, y, prev)   # where NaN: the sampled increment
         if g.twisting_form == 'direct':
             return relay(y * dy, y, g.V_M, g.V_m)
@@ -281,7 +283,7 @@ class SubOptimal(SampledLaw):
     def takeover(self, u_now: float, y: float, dy: float = math.nan) -> None:
         """Integrated: ``u = u_now``; direct: the nearest output (see the class docstring)."""
         g = self.gains
-        y = as_value(y)
+        y = as_value(y) * 1.0
         self.y_prev = y
         self.direction = 0.0
         self.s_M = y
@@ -294,7 +296,7 @@ class SubOptimal(SampledLaw):
     def step(self, y: float, dy: float = math.nan) -> float:
         g = self.gains
         prev = self.y_prev
-        self.y_prev = y
+        self.y_prev = y = y * 1.0   # s_M may keep it too
         d = y - prev
         moved = (prev == prev) & (d != 0.0)   # y_prev NaN: the first sample, no increment
         sd = (d > 0.0) * 2.0 - 1.0            # +1 or -1
@@ -323,7 +325,7 @@ class _IntegratingLaw(_ControlAndLastSample):
     def takeover(self, u_now: float, y: float, dy: float = math.nan) -> None:
         """Set ``u`` so that the next output is ``u_now``."""
         self.u = as_value(u_now)
-        self.y_prev = as_value(y)
+        self.y_prev = as_value(y) * 1.0
 
 
 @dataclass(frozen=True)
@@ -370,7 +372,7 @@ class PrescribedLaw(_IntegratingLaw):
     def step(self, y: float, dy: float = math.nan) -> float:
         g = self.gains
         prev = self.y_prev
-        self.y_prev = y
+        self.y_prev = y * 1.0
         dy = slope(dy, y, prev, self.dt)   # where NaN: the difference quotient
         e = dy + g.lam * ssqrt(y)          # s' - g(s)
         u = self.u
@@ -430,7 +432,7 @@ class DriftAlgorithm(_IntegratingLaw):
     def step(self, y: float, dy: float = math.nan) -> float:
         g = self.gains
         prev = self.y_prev
-        self.y_prev = y
+        self.y_prev = y * 1.0
         d = increment(y, prev)
         u = self.u
         self.u = u + self.dt * bounded_rate(u, g.U_M, y * d, d, g.V_M, g.V_m)

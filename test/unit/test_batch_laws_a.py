@@ -54,9 +54,11 @@ def run_single(law_type, gains, y, dy, use_dy):
 def run_batch(law_type, gains, y, dy, use_dy):
     law = law_type(stack_params(gains), dt=DT)
     out = np.empty(y.shape)
+    y_buffer, dy_buffer = np.empty(y.shape[1]), np.empty(y.shape[1])   # reused: the law keeps no view of it
     with np.errstate(all='ignore'):
         for k in range(len(y)):
-            v = law.step(y[k], dy[k] if use_dy else math.nan)
+            y_buffer[:], dy_buffer[:] = y[k], dy[k]
+            v = law.step(y_buffer, dy_buffer if use_dy else math.nan)
             assert np.shape(v) == (y.shape[1],)
             out[k] = v
     return out, law
