@@ -125,13 +125,17 @@ def build_plant(scn: scenario_mod.Scenario) -> tuple[Simulation, DisturbanceSche
     return sim, DisturbanceSchedule(parts.model_type, parts.disturbances)
 
 
-def _controller(scn: scenario_mod.Scenario, sim_dt: float, outputs: tuple[str, ...]) -> tuple[Controller, dict]:
-    """The scenario's one controller (not yet configured) and its parameter values."""
-    ctrl_node = scn.controllers[0]
-    ctrl_values = {**ctrl_node.file_parameters(), **ctrl_node.parameters}
-    controller = Controller(ctrl_values.get('algorithm', 'khan'), dt=float(ctrl_values.get('dt', sim_dt)))
+def _controller_values(scn: scenario_mod.Scenario) -> dict[str, Any]:
+    """The parameters the scenario's one controller is given (files, then the scenario's)."""
+    node = scn.controllers[0]
+    return {**node.file_parameters(), **node.parameters}
+
+
+def _controller(values: Mapping[str, Any], sim_dt: float, outputs: tuple[str, ...]) -> tuple[Controller, dict]:
+    """The controller for ``values`` (not yet configured) and the values of its schema."""
+    controller = Controller(values.get('algorithm', 'khan'), dt=float(values.get('dt', sim_dt)))
     controller.plant_outputs = outputs   # names checked as the node checks them
-    return controller, {k: v for k, v in ctrl_values.items() if k in controller.schema}
+    return controller, {k: v for k, v in values.items() if k in controller.schema}
 
 
 def build(scn: scenario_mod.Scenario) -> tuple[Simulation, Controller, DisturbanceSchedule]:
@@ -141,7 +145,7 @@ def build(scn: scenario_mod.Scenario) -> tuple[Simulation, Controller, Disturban
         raise scenario_mod.ScenarioError(msg)
     sim, schedule = build_plant(scn)
     model = sim.model
-    controller, gains = _controller(scn, sim.settings.dt, tuple(model.output_names))
+    controller, gains = _controller(_controller_values(scn), sim.settings.dt, tuple(model.output_names))
     d0 = schedule.at(0.0)
     controller.setpoint_problems = lambda sp: model.setpoint_problems(sp, d0)
     controller.configure(gains)
@@ -284,23 +288,26 @@ def _batch_plant(scenarios: Sequence[scenario_mod.Scenario]) -> tuple[Simulation
 def _batch_controller(scenarios: Sequence[scenario_mod.Scenario], sim: Simulation, models: Sequence[Any],
                       schedule: DisturbanceSchedule) -> Controller:
     """One controller configured with every run's values, each checked against its own plant."""
-    built = [_controller(scn, sim.settings.dt, tuple(sim.model.output_names)) for scn in scenarios]
-    controller = built[0][0]
-    for name, value in (('algorithm', lambda c: c.algorithm), ('dt', lambda c: c.dt)):
-        if len({value(c) for c, _ in built}) > 1:
-            msg = f'the runs of a batch share the controller\'s {name}; they give {sorted({value(c) for c, _ in built})}'
+    values = [_controller_values(scn) for scn in scenarios]
+    for name, default in (('algorithm', 'khan'), ('dt', sim.settings.dt)):
+        given = {float(v.get(name, default)) if name == 'dt' else v.get(name, default) for v in values}
+        if len(given) > 1:
+            msg = f'the runs of a batch share the controller\'s {name}; they give {sorted(given)}'
             raise scenario_mod.ScenarioError(msg)
+    controller, _ = _controller(values[0], sim.settings.dt, tuple(sim.model.output_names))
     d0 = schedule.at(0.0)
-    for j, (model, (_, values)) in enumerate(zip(models, built)):
-        controller.setpoint_problems = lambda sp, m=model, d=d0[:, j]: m.setpoint_problems(sp, d)
-        reasons = controller.check(values)
-        if reasons:
-            msg = f'run {j}: ' + '; '.join(reasons)
-            raise SchemaError(msg)
-    controller.setpoint_problems = None   # checked run by run above
-    controller.configure_runs([values for _, values in built])
+    checks = [lambda sp, m=model, d=d0[:, j]: m.setpoint_problems(sp, d) for j, model in enumerate(models)]
+    controller.configure_runs([{k: v for k, v in run.items() if k in controller.schema} for run in values], checks)
     controller.reset()
     return controller
+
+
+def _resolved(scn: scenario_mod.Scenario) -> scenario_mod.Scenario:
+    """``scn`` with each node's parameter files read into its parameters (the same values,
+    read once for every run of a batch instead of once per run)."""
+    nodes = tuple(dataclasses.replace(n, params_files=(), parameters={**n.file_parameters(), **n.parameters})
+                  for n in scn.nodes)
+    return dataclasses.replace(scn, nodes=nodes)
 
 
 def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float | None = None,
@@ -317,7 +324,7 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
     if not runs:
         msg = 'simulate_batch needs at least one run'
         raise ValueError(msg)
-    base = load(name_or_path, params)
+    base = _resolved(load(name_or_path, params))
     problem = batch_problem(base)
     if problem:
         raise scenario_mod.ScenarioError(problem)

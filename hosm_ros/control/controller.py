@@ -501,9 +501,11 @@ class Controller:
         self._names = ()  # expressions are compiled against the plant's outputs at the next step
         self.runs = None
 
-    def configure_runs(self, values: Sequence[Mapping[str, Any]]) -> None:
+    def configure_runs(self, values: Sequence[Mapping[str, Any]],
+                       setpoint_problems: Sequence[Callable[[dict[str, float]], list[str]]] | None = None) -> None:
         """Configure a batch of ``len(values)`` runs, run ``j`` with ``values[j]`` on top of the
-        current values (each checked by :meth:`check` as a single :meth:`configure`).
+        current values (each checked by :meth:`check` as a single :meth:`configure`, with
+        ``setpoint_problems[j]``, run ``j``'s plant's check, when given, else the controller's).
 
         Numeric parameters (references, gains, limits, directions, initial commands, the output
         stage's numbers) may differ between the runs; choices, expressions, the lengths of the
@@ -514,11 +516,17 @@ class Controller:
         if not runs:
             msg = 'configure_runs needs the values of at least one run'
             raise SchemaError(msg)
-        for j, changes in enumerate(runs):
-            reasons = self.check(changes)
-            if reasons:
-                msg = f'run {j}: ' + '; '.join(reasons)
-                raise SchemaError(msg)
+        own = self.setpoint_problems
+        try:
+            for j, changes in enumerate(runs):
+                if setpoint_problems is not None:
+                    self.setpoint_problems = setpoint_problems[j]
+                reasons = self.check(changes)
+                if reasons:
+                    msg = f'run {j}: ' + '; '.join(reasons)
+                    raise SchemaError(msg)
+        finally:
+            self.setpoint_problems = own
         full = [{**self.values, **self._normalise(changes)} for changes in runs]
         for name in SHARED_IN_BATCH:
             if any(v[name] != full[0][name] for v in full):
@@ -538,7 +546,11 @@ class Controller:
                                    for v in full]) for i in range(len(full[0]['tracked_outputs']))]
         except ModelError as exc:
             raise SchemaError(str(exc)) from None
-        self.configure(runs[0])
+        self.setpoint_problems = None   # run 0's values are checked above
+        try:
+            self.configure(runs[0])
+        finally:
+            self.setpoint_problems = own
         self._tracking, self._output = tracking, output
         n = self.channels
         for i, ch in enumerate(self._channels):
