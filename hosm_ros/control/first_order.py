@@ -99,7 +99,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hosm_ros.control.law import GAIN_BOUND, SampledLaw, clip, elementwise, select, sign0, ssqrt
-from plant_sim.arrays import as_value
+from plant_sim.arrays import is_batch
 from plant_sim.schema import Constraint, Schema, param
 
 SMOOTHING = ('sign', 'sat', 'power', 'sigmoid', 'atan', 'tanh')
@@ -109,6 +109,14 @@ _SIGN, _SAT, _POWER, _SIGMOID, _ATAN, _TANH, _IMPLICIT = range(7)
 _TWO_OVER_PI = 2.0 / math.pi
 _atan = elementwise(math.atan, np.arctan)
 _tanh = elementwise(math.tanh, np.tanh)
+
+
+def _inverse(x):
+    """``1/x`` where ``x > 0``, inf elsewhere (per run)."""
+    if x.__class__ is float or not is_batch(x):
+        return 1.0 / x if x > 0 else math.inf
+    with np.errstate(divide='ignore', invalid='ignore'):
+        return np.where(x > 0, 1.0 / x, math.inf)
 
 
 def _advisory_gain(p) -> bool:
@@ -161,12 +169,11 @@ class FirstOrderSMC(SampledLaw):
     def set_gains(self, gains: FirstOrderGains) -> None:
         """Change gains between samples (cached for :meth:`step`: floats, or arrays ``(B,)`` for a batch)."""
         super().set_gains(gains)
-        self._K = as_value(gains.K)
-        self._u_eq = as_value(gains.u_eq)
-        self._q = as_value(gains.q)
-        self._delta = as_value(gains.delta)
-        with np.errstate(divide='ignore', invalid='ignore'):   # delta = 0 (sign): 1/delta is not used
-            self._inv_delta = as_value(np.where(gains.delta > 0, np.divide(1.0, gains.delta), math.inf))
+        self._K = gains.K * 1.0   # * 1.0: a float for an int, a (B,) array stays one
+        self._u_eq = gains.u_eq * 1.0
+        self._q = gains.q * 1.0
+        self._delta = gains.delta * 1.0
+        self._inv_delta = _inverse(gains.delta)   # delta = 0 (sign): 1/delta is not used
         if gains.discretisation == 'implicit':
             self._mode = _IMPLICIT
             self._inv_hbk = 1.0 / (self.dt * gains.input_gain * gains.K)
@@ -245,7 +252,7 @@ class ReachingLaw(SampledLaw):
     def set_gains(self, gains: ReachingGains) -> None:
         """Change gains between samples (cached for :meth:`step`: floats, or arrays ``(B,)`` for a batch)."""
         super().set_gains(gains)
-        b = as_value(gains.input_gain)
+        b = gains.input_gain * 1.0
         self._mode = REACHING.index(gains.reaching)
         # a reaching law is linear in its rates: fold 1/b into them once
         self._c1 = gains.k1 / b if gains.reaching in ('proportional', 'combined') else 0.0

@@ -271,3 +271,15 @@ def test_the_helpers_give_each_run_what_they_give_a_float(name):
         mixed = np.broadcast_to(f(float(args[0][0]), *args[1:]), (400,))
         full = np.broadcast_to(f(np.full(400, args[0][0]), *args[1:]), (400,))
         np.testing.assert_array_equal(mixed, full)
+
+
+def test_smc_gains_with_a_zero_layer_in_one_run_give_no_warning():
+    """``delta = 0`` is allowed with ``sign`` smoothing: the cached ``1/delta`` of that run is inf,
+    computed without a division warning, and the runs step as they do alone."""
+    import warnings
+    gains = [FirstOrderSMC.Gains(delta=0.0), FirstOrderSMC.Gains(delta=0.1, K=2.0)]
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        law = FirstOrderSMC(stack_params(gains), dt=DT)
+        u = law.step(np.array([0.3, -0.2]))
+    np.testing.assert_array_equal(u, [FirstOrderSMC(g, dt=DT).step(y) for g, y in zip(gains, (0.3, -0.2))])
