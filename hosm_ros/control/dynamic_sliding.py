@@ -195,11 +195,11 @@ class DynamicSlidingMode(SampledLaw):
         return self.u + self._m1 * dy + self._m2 * y
 
     def step(self, y: Value, dy: Value = math.nan) -> Value:
-        if isinstance(dy, float) and not math.isfinite(dy):    # per run in a batch: NaN gives NaN
-            _refuse_dy(dy, 'dsm')
+        if (dy.__class__ is float or not isinstance(dy, np.ndarray)) and not math.isfinite(dy):
+            _refuse_dy(dy, 'dsm')    # one run's (or a whole batch's); per run in a batch, NaN gives NaN
         u = self.u
         s = u + self._m1 * dy + self._m2 * y
-        if u.__class__ is float and s.__class__ is not float and isinstance(s, np.ndarray):
+        if s.__class__ is not float and u.__class__ is float and isinstance(s, np.ndarray):
             u = np.full(s.shape, u)       # the first batch step: the state from reset, per run
         if self._implicit:
             x = s / (self._W * self.dt)
@@ -302,8 +302,8 @@ class TerminalSurfaceSMC(SampledLaw):
         return terminal_surface(y, dy, self._c, self.gains.a, self.gains.b, self._eps)
 
     def step(self, y: Value, dy: Value = math.nan) -> Value:
-        if isinstance(dy, float) and not math.isfinite(dy):    # per run in a batch: NaN gives NaN
-            _refuse_dy(dy, 'terminal_smc')
+        if (dy.__class__ is float or not isinstance(dy, np.ndarray)) and not math.isfinite(dy):
+            _refuse_dy(dy, 'terminal_smc')    # one run's (or a whole batch's); per run in a batch, NaN gives NaN
         ae = abs(y)
         inside = ae < self._eps
         if inside.__class__ is bool or not isinstance(inside, np.ndarray):

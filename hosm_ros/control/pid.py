@@ -116,6 +116,7 @@ class PID(SampledLaw):
         self._hi = where(free, math.inf, as_value(gains.output_max))
         self._limited = not bool(free.all() if is_batch(free) else free)
         self._limits_vary = is_batch(self._lo) or is_batch(self._hi)
+        self._float_limits = not self._limits_vary
         self._aw = ('none', 'clamping', 'back_calculation').index(gains.anti_windup)
         self._inv_tt = 1.0 / maximum(self.tracking_time(), self.dt)
 
@@ -163,22 +164,23 @@ class PID(SampledLaw):
             else:
                 d = np.where(given, -dy, d)
         v = self._kp * e + self.integral + self._kd * d
-        if self._limited:
-            lo, hi = self._lo, self._hi
-            if self._limits_vary or v.__class__ is not float and isinstance(v, np.ndarray):
-                u = np.where(v < lo, lo, np.where(v > hi, hi, v))
-            else:
-                u = lo if v < lo else (hi if v > hi else v)
+        if v.__class__ is float and self._float_limits:    # a float first, without a call
+            u = self._lo if v < self._lo else (self._hi if v > self._hi else v)
+        elif self._limited and (self._limits_vary or isinstance(v, np.ndarray)):
+            u = np.where(v < self._lo, self._lo, np.where(v > self._hi, self._hi, v))
+        elif self._limited:
+            u = self._lo if v < self._lo else (self._hi if v > self._hi else v)
         else:
             u = v
         rate = self._ki * e
         if self._aw == 2:
             rate = rate + (u - v) * self._inv_tt
-        elif self._aw == 1 and self._limited:     # hold while the increment would push further into the limit
+        elif self._aw == 1:     # hold while the increment would push further into the limit
             held = u != v
-            if held.__class__ is not bool and isinstance(held, np.ndarray):
+            if held.__class__ is bool or not isinstance(held, np.ndarray):
+                if held and rate * (u - v) < 0.0:
+                    rate = 0.0
+            else:
                 rate = np.where(held & (rate * (u - v) < 0.0), 0.0, rate)
-            elif held and rate * (u - v) < 0.0:
-                rate = 0.0
         self.integral = self.integral + self.dt * rate
         return u

@@ -110,7 +110,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hosm_ros.control.law import GAIN_BOUND, SampledLaw
-from plant_sim.arrays import Value, as_value, is_batch, minimum, sign, where
+from plant_sim.arrays import Value, as_value, is_batch, sign, where
 from plant_sim.schema import Constraint, Schema, param
 
 FORMS = ('bounded', 'simplified', 'genset')
@@ -336,21 +336,25 @@ def _newton(c: Value, a1: Value, a2: Value, rho: Value) -> Value:
     """The root of ``g(x) = a1 x + a2 x^rho - c`` for ``0 < rho < 1``: ``g`` is increasing and
     concave, so Newton from a point below the root climbs monotonically to it. In a batch the
     runs that have converged stay where they are while the others iterate."""
-    x = minimum(c / (2.0 * a1), (c / (2.0 * a2)) ** (1.0 / rho))
-    batch = is_batch(x)
+    x, x2 = c / (2.0 * a1), (c / (2.0 * a2)) ** (1.0 / rho)
+    batch = isinstance(x, np.ndarray) or isinstance(x2, np.ndarray)
+    x = np.minimum(x, x2) if batch else min(x, x2)
     live = x > 0
     if not (live.any() if batch else live):
         return np.where(live, x, 0.0) if batch else 0.0
-    done = ~live if batch else False
     if batch:
-        x = np.where(live, x, 1.0)     # a placeholder where there is nothing to solve
+        done, x = ~live, np.where(live, x, 1.0)     # 1: a placeholder where there is nothing to solve
     for _ in range(60):
         xr = x ** rho
         step = (a1 * x + a2 * xr - c) / (a1 + a2 * rho * xr / x)
         if batch:
             step[done] = 0.0
-        x = x - step
-        done = done | (-step <= 1e-15 * x)
-        if done.all() if batch else done:
-            break
+            x = x - step
+            done |= -step <= 1e-15 * x
+            if done.all():
+                break
+        else:
+            x = x - step
+            if -step <= 1e-15 * x:
+                break
     return np.where(live, x, 0.0) if batch else x
