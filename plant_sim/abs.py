@@ -81,7 +81,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from plant_sim.arrays import Value, clip, is_batch, maximum, stack
+from plant_sim.arrays import Value, is_batch, stack
+from plant_sim.batch import ops
 from plant_sim.model import FloatArray, Model, ModelError
 from plant_sim.schema import Constraint, param
 
@@ -266,11 +267,12 @@ class AntilockBrake(Model):
         return mu
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
-        x1, x2, x3 = x[0], x[1], x[2]
-        mu = self._friction(d[0], (x2 - x1) / maximum(x1, self._x1_guard))
+        o = ops(x)
+        x1, x2, x3 = o.entries(x)[:3]
+        mu = self._friction(d[0], (x2 - x1) / o.maximum(x1, self._x1_guard))
         v = self._rw * x1
-        grip = clip(x2 * self._lock, -1.0, 1.0)
-        return stack(
+        grip = o.clip(x2 * self._lock, -1.0, 1.0)
+        return o.vector(
             self._mass_force * mu - self._drag * v * abs(v),
             -self._road_torque * mu - self._bearing * x2 - self._brake * x3 * grip,
             (self._gain * u[0] - x3) / self._tau,
@@ -278,11 +280,11 @@ class AntilockBrake(Model):
         )
 
     def h(self, x: FloatArray) -> FloatArray:
-        x1 = x[0]
-        return stack((x[1] - x1) / maximum(x1, self._x1_guard), self._rw * x1, self._rw * x[1], x[2], x[3])
+        o, x1 = ops(x), x[0]
+        return o.vector((x[1] - x1) / o.maximum(x1, self._x1_guard), self._rw * x1, self._rw * x[1], x[2], x[3])
 
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
-        return np.array([0.0]), stack(self.params.max_brake_torque / self.params.brake_gain)
+        return np.array([0.0]), np.array([self.params.max_brake_torque / self.params.brake_gain])
 
     def initial_state(self) -> FloatArray:
         w = self.params.initial_speed / self._rw

@@ -7,9 +7,10 @@ such a record from one record per run; :func:`pick_params` gives run ``i``'s rec
 message about that run, or to rebuild its single-run model). The same functions serve model
 parameters, simulation settings and law gains.
 
-The module also holds the few per-run math functions the plant models need beside those of
-:mod:`plant_sim.arrays` (:func:`sqrt`, :func:`sin`): ``math`` on floats (the single-run path
-stays on Python floats, bit-identical to before) and numpy's ufuncs on arrays.
+The module also holds per-run math beside :mod:`plant_sim.arrays` (:func:`sqrt`, :func:`sin`:
+``math`` on floats, numpy on arrays) and :func:`ops`, the per-run operations picked once for a
+whole state vector (:class:`SingleRun`, :class:`Batch`), which the plant models' right-hand
+sides use to stay as fast as before for one run.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from plant_sim.arrays import Value, is_batch
+from plant_sim.arrays import Value, is_batch, stack
 from plant_sim.model import ModelError
 
 P = TypeVar('P')
@@ -110,6 +111,63 @@ def sqrt(x: Value) -> Value:
 def sin(x: Value) -> Value:
     """The sine per run."""
     return np.sin(x) if is_batch(x) else math.sin(x)
+
+
+class SingleRun:
+    """The per-run operations for one run: Python's and ``math``'s on floats, as before the batch form.
+
+    :func:`ops` gives this or :class:`Batch` for a state, so that a model's right-hand side,
+    called a few times a step, picks its operations once per call and stays as cheap as
+    Python float arithmetic for one run (the helpers of :mod:`plant_sim.arrays` check the type
+    of every argument of every call). Semantics are those of :mod:`plant_sim.arrays`.
+    """
+
+    maximum = staticmethod(max)
+    minimum = staticmethod(min)
+    sqrt = staticmethod(math.sqrt)
+    sin = staticmethod(math.sin)
+
+    @staticmethod
+    def clip(x: float, lower: float, upper: float) -> float:
+        return min(upper, max(lower, x))
+
+    @staticmethod
+    def where(condition: bool, a: float, b: float) -> float:
+        return a if condition else b
+
+    @staticmethod
+    def vector(*entries: float) -> np.ndarray:
+        return np.array(entries, dtype=float)
+
+    @staticmethod
+    def entries(x: np.ndarray) -> list[float]:
+        """The entries of ``x`` as Python floats (their arithmetic is numpy's, bit for bit, and faster)."""
+        return x.tolist()
+
+
+class Batch:
+    """The per-run operations for a batch: numpy's ufuncs on ``(B,)`` arrays (shared parameters as floats)."""
+
+    maximum = staticmethod(np.maximum)
+    minimum = staticmethod(np.minimum)
+    sqrt = staticmethod(np.sqrt)
+    sin = staticmethod(np.sin)
+    where = staticmethod(np.where)
+    vector = staticmethod(stack)
+
+    @staticmethod
+    def clip(x: Value, lower: Value, upper: Value) -> Value:
+        return np.minimum(upper, np.maximum(lower, x))
+
+    @staticmethod
+    def entries(x: np.ndarray) -> np.ndarray:
+        """``x`` itself: ``x[i]`` is the ``(B,)`` row of entry ``i``."""
+        return x
+
+
+def ops(x: np.ndarray) -> type[SingleRun] | type[Batch]:
+    """The operations for the state (or any signal vector) ``x``: ``(n,)`` one run, ``(n, B)`` a batch."""
+    return Batch if x.ndim == 2 else SingleRun
 
 
 def column(vector: np.ndarray, like: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ from functools import partial
 import numpy as np
 
 from plant_sim.arrays import stack
-from plant_sim.batch import column
+from plant_sim.batch import column, ops
 from plant_sim.model import FloatArray, Model
 from plant_sim.schema import Constraint, param
 
@@ -88,10 +88,11 @@ class DCMotor(Model):
 
     def h(self, x: FloatArray) -> FloatArray:
         p = self.params
-        return stack(x[0], x[1], p.deg_per_volt * x[0] + p.deg_offset, p.rpm_per_volt * x[1] + p.rpm_offset)
+        return ops(x).vector(x[0], x[1], p.deg_per_volt * x[0] + p.deg_offset, p.rpm_per_volt * x[1] + p.rpm_offset)
 
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
-        return _voltage_limits(self.params.voltage_limit)
+        lim = self.params.voltage_limit    # (1,) bounds, (1, B) when the limit varies over a batch
+        return np.array([-lim]), np.array([lim])
 
     def initial_state(self) -> FloatArray:
         return np.zeros(3)
@@ -139,22 +140,18 @@ class PhysicalMotor(Model):
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
         p = self.params
         _, omega, current = x
-        return stack(
+        return ops(x).vector(
             omega,
             (p.torque_constant * current - p.friction * omega - d[0]) / p.inertia,
             (u[0] - p.resistance * current - p.emf_constant * omega) / p.inductance,
         )
 
     def h(self, x: FloatArray) -> FloatArray:
-        return stack(x[0], x[1], np.degrees(x[0]), x[1] * 30.0 / np.pi)
+        return ops(x).vector(x[0], x[1], np.degrees(x[0]), x[1] * 30.0 / np.pi)
 
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
-        return _voltage_limits(self.params.voltage_limit)
+        lim = self.params.voltage_limit
+        return np.array([-lim]), np.array([lim])
 
     def initial_state(self) -> FloatArray:
         return np.zeros(3)
-
-
-def _voltage_limits(limit: float | FloatArray) -> tuple[FloatArray, FloatArray]:
-    """``+-limit`` as ``(1,)`` bounds, or ``(1, B)`` when the limit varies over a batch."""
-    return stack(-limit), stack(limit)

@@ -64,8 +64,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plant_sim.arrays import Value, clip, is_batch, maximum, minimum, stack, where
-from plant_sim.batch import column, sin, sqrt
+from plant_sim.arrays import Value, is_batch, minimum, stack, where
+from plant_sim.batch import Batch, SingleRun, column, ops
 from plant_sim.model import FloatArray, Model
 from plant_sim.schema import Constraint, param
 
@@ -343,14 +343,17 @@ class TanksBenchmark(_TwinTanks):
 
     def capacities(self, h1: Value, h2: Value) -> tuple[Value, Value]:
         """``(C1(h1), C2(h2))``, the cross-section areas at the levels."""
+        sin = (Batch if is_batch(h1) else SingleRun).sin
         return self._c1 + self._a1 * sin(self._w1 * h1), self._c2 + self._a2 * sin(self._w2 * h2)
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
-        h1, h2 = maximum(x[0], 0.0), maximum(x[1], 0.0)
-        q1, q2 = clip(u[0], 0.0, self._qmax), clip(u[1], 0.0, self._qmax)
+        o = ops(x)
+        x, u = o.entries(x), o.entries(u)
+        h1, h2 = o.maximum(x[0], 0.0), o.maximum(x[1], 0.0)
+        q1, q2 = o.clip(u[0], 0.0, self._qmax), o.clip(u[1], 0.0, self._qmax)
         pipe = self._k1 * _sq(h1 - h2)
         c1, c2 = self.capacities(h1, h2)
-        return stack((q1 - pipe) / c1, (q2 + pipe - self._k2 * sqrt(h2)) / c2)
+        return o.vector((q1 - pipe) / c1, (q2 + pipe - self._k2 * o.sqrt(h2)) / c2)
 
     def h(self, x: FloatArray) -> FloatArray:
         return np.maximum(x[:2], 0.0)
@@ -400,10 +403,10 @@ class _Pump:
             return np.clip(np.floor(u + 0.5), 0.0, DIGITS_MAX)
         return min(max(math.floor(u + 0.5), 0), DIGITS_MAX)
 
-    def flow(self, digit: Value) -> Value:
-        """The pump's flow (cm^3/s) for an integer command."""
+    def flow(self, digit: Value, o: type[SingleRun] | type[Batch] | None = None) -> Value:
+        """The pump's flow (cm^3/s) for an integer command (``o``: the operations, if known)."""
         flow = self.gain * digit if self.linear else _interp(digit, self.table_digits, self.table_flows)
-        return where(digit <= self.deadzone, 0.0, flow)
+        return (o.where if o else where)(digit <= self.deadzone, 0.0, flow)
 
 
 def _interp(x: Value, xp: FloatArray, fp: FloatArray) -> Value:
@@ -497,23 +500,25 @@ class TanksRig(_TwinTanks):
         return digits, (self._pumps[0].flow(digits[0]), self._pumps[1].flow(digits[1]))
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
+        o = ops(x)
+        x, u, d = o.entries(x), o.entries(u), o.entries(d)
         pump1, pump2 = self._pumps
-        qs1, qs2 = pump1.flow(pump1.digit(u[0])), pump2.flow(pump2.digit(u[1]))
+        qs1, qs2 = pump1.flow(pump1.digit(u[0]), o), pump2.flow(pump2.digit(u[1]), o)
         if self._lag:
-            q1, q2 = maximum(x[2], 0.0), maximum(x[4], 0.0)
+            q1, q2 = o.maximum(x[2], 0.0), o.maximum(x[4], 0.0)
         else:
             q1, q2 = qs1, qs2
-        leak1, leak2 = clip(d[0], 0.0, 1.0), clip(d[1], 0.0, 1.0)
-        h1, h2 = maximum(x[0], 0.0), maximum(x[1], 0.0)
+        leak1, leak2 = o.clip(d[0], 0.0, 1.0), o.clip(d[1], 0.0, 1.0)
+        h1, h2 = o.maximum(x[0], 0.0), o.maximum(x[1], 0.0)
         pipe = self._k1 * _sq(h1 - h2)
-        dh1 = (q1 - pipe - leak1 * self._k3 * sqrt(h1)) / self._area
-        dh2 = (q2 + pipe - (self._k2 + leak2 * self._k3) * sqrt(h2)) / self._area
-        dh1 = where((x[0] >= self._height) & (dh1 > 0.0), 0.0, dh1)   # the overflow
-        dh2 = where((x[1] >= self._height) & (dh2 > 0.0), 0.0, dh2)
+        dh1 = (q1 - pipe - leak1 * self._k3 * o.sqrt(h1)) / self._area
+        dh2 = (q2 + pipe - (self._k2 + leak2 * self._k3) * o.sqrt(h2)) / self._area
+        dh1 = o.where((x[0] >= self._height) & (dh1 > 0.0), 0.0, dh1)   # the overflow
+        dh2 = o.where((x[1] >= self._height) & (dh2 > 0.0), 0.0, dh2)
         if not self._lag:
-            return stack(dh1, dh2)
+            return o.vector(dh1, dh2)
         wn2, zwn2 = self._wn2, self._zwn2
-        return stack(dh1, dh2, x[3], wn2 * (qs1 - x[2]) - zwn2 * x[3], x[5], wn2 * (qs2 - x[4]) - zwn2 * x[5])
+        return o.vector(dh1, dh2, x[3], wn2 * (qs1 - x[2]) - zwn2 * x[3], x[5], wn2 * (qs2 - x[4]) - zwn2 * x[5])
 
     def h(self, x: FloatArray) -> FloatArray:
         levels = np.clip(x[:2], 0.0, self._height)
