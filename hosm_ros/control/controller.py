@@ -233,6 +233,11 @@ def _faulty(*values: Any) -> Any:
     return ~ok
 
 
+def _own(value: Any) -> Any:
+    """``value`` as a state of its own: a copy of a per-run array (states are updated in place)."""
+    return np.array(value) if is_batch(value) else value
+
+
 def _per_run(values: Sequence[float]) -> Any:
     """One value per run: the float when every run has it, else the ``(B,)`` array."""
     first = values[0]
@@ -702,10 +707,10 @@ class Controller:
             if ch.differentiator is not None:
                 ch.differentiator.reset()
             ch.ds = math.nan
-            ch.integrator = start if start is not None else 0.0
-            ch.u_hat = start if start is not None and equivalent else 0.0
+            ch.integrator = _own(start) if start is not None else 0.0
+            ch.u_hat = _own(start) if start is not None and equivalent else 0.0
             if start is not None and self._output.form == 'direct' and not equivalent:
-                ch.law.takeover(start, 0.0, 0.0)   # e.g. super-twisting's integrator at u(0)
+                ch.law.takeover(_own(start), 0.0, 0.0)   # e.g. super-twisting's integrator at u(0)
 
     def internal(self) -> dict[str, float]:
         """Internal states by name (prefixed ``<tracked output>.`` with several channels)."""

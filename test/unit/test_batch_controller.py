@@ -208,3 +208,16 @@ def test_a_fault_in_one_run_stays_in_that_run():
 def test_runs_one_controller_cannot_hold_are_refused(runs, words):
     with pytest.raises(SchemaError, match=words):
         Controller('khan', dt=DT).configure_runs(runs)
+
+
+def test_reset_starts_a_batch_again_from_its_initial_commands():
+    runs = [{'form': 'dynamic', 'initial_command': [0.1]}, {'form': 'dynamic', 'initial_command': [-0.2]}]
+    batch = Controller('super_twisting', dt=DT)
+    batch.configure_runs(runs)
+    y = _outputs(2, 50)
+    for repeat in range(2):
+        batch.reset()
+        u = [batch.step(k * DT, y[k], OUTPUTS).u[0] for k in range(50)]
+        if repeat:
+            assert np.array_equal(np.array(u), first)
+        first = np.array(u)
