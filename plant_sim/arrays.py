@@ -48,10 +48,10 @@ def sign(x: Value) -> Value:
 
 
 def clip(x: Value, lower: Value, upper: Value) -> Value:
-    """``min(upper, max(lower, x))`` per run (NaN stays NaN in a batch; a float for floats)."""
+    """``x`` limited to ``[lower, upper]`` per run; NaN stays NaN (a float for floats)."""
     if is_batch(x) or is_batch(lower) or is_batch(upper):
-        return np.minimum(upper, np.maximum(lower, x))
-    return min(upper, max(lower, x))
+        return np.minimum(np.maximum(x, lower), upper)
+    return min(max(x, lower), upper)
 
 
 def maximum(a: Value, b: Value) -> Value:
