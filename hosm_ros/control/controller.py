@@ -39,7 +39,6 @@ ignores since the run has ended.
 from __future__ import annotations
 
 import bisect
-import contextlib
 import dataclasses
 import math
 import re
@@ -304,9 +303,6 @@ def in_input_unit(schema: Schema, unit: str) -> Schema:
     ``cm^3/s``), for descriptors that say ``lam [V]`` and ``W [V/s]`` instead of ``[u]``."""
     specs = [dataclasses.replace(s, unit=_INPUT_UNIT.sub(unit, s.unit)) if s.unit else s for s in schema]
     return Schema(specs, list(schema.constraints))
-
-
-_NO_CONTEXT = contextlib.nullcontext()
 
 
 class ControlStep(NamedTuple):
@@ -620,11 +616,11 @@ class Controller:
         if tuple(output_names) != self._names:
             self._bind(output_names)
         refs = self._tracking.reference_at(t)
-        batch = self.runs is not None
         t_f = self._output.equivalent_control_time
-        t_f_on = bool(np.all(t_f > 0)) if batch else t_f > 0   # the same in every run of a batch
-        with np.errstate(all='ignore') if batch else _NO_CONTEXT:
-            return self._step(t, y, output_names, refs, batch, t_f_on)
+        if self.runs is None:
+            return self._step(t, y, output_names, refs, False, t_f > 0)
+        with np.errstate(all='ignore'):
+            return self._step(t, y, output_names, refs, True, bool(np.all(t_f > 0)))   # the same in every run
 
     def _step(self, t: float, y: Any, output_names: Sequence[str], refs: Any, batch: bool,
               t_f_on: bool) -> ControlStep:

@@ -17,8 +17,9 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable, Sequence
 
+import numpy as np
+
 from hosm_ros.control.expressions import Expression, free_names
-from plant_sim.arrays import as_value, is_batch
 
 #: Names a surface may use besides the plant's outputs.
 SURFACE_VARIABLES = ('t', 'r', 'e')
@@ -64,7 +65,8 @@ class Surface:
 
     def error(self, y: Sequence[float], reference: float) -> float:
         """``e = y_tracked - r`` (per run for outputs ``(ny, B)``)."""
-        return as_value(y[self._tracked_index]) - reference
+        tracked = y[self._tracked_index]
+        return (tracked if tracked.__class__ is np.ndarray else float(tracked)) - reference
 
     def value(self, y: Sequence[float], output_names: Sequence[str], t: float, reference: float) -> float:
         """``s`` at outputs ``y`` (``(ny,)``, or ``(ny, B)``: one ``s`` per run)."""
@@ -72,4 +74,4 @@ class Surface:
             self.bind(output_names)
         e = self.error(y, reference)
         env = [*y, t, reference, e]
-        return self._compiled.batch(env) if is_batch(e) else self._compiled(env)
+        return self._compiled.batch(env) if e.__class__ is np.ndarray else self._compiled(env)
