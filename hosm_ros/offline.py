@@ -268,20 +268,19 @@ def _batch_plant(scenarios: Sequence[scenario_mod.Scenario]) -> tuple[Simulation
     if isinstance(settings.seed, np.ndarray):
         settings = dataclasses.replace(settings, seed=settings.seed.astype(np.int64))
     model = first.model_type(params)
-    runs = len(parts)
+    singles = [first.model_type(p.params) for p in parts]
     if all(p.x0 is None for p in parts):
         x0 = None
     else:
-        starts = [np.asarray(first.model_type(p.params).initial_state() if p.x0 is None else p.x0, dtype=float)
-                  for p in parts]
+        starts = [np.asarray(single.initial_state() if p.x0 is None else p.x0, dtype=float)
+                  for p, single in zip(parts, singles)]
         n = len(model.state_names)
         for j, start in enumerate(starts):
             if start.shape != (n,):
                 msg = f'run {j}: {model.name}: x0 needs {n} entries {model.state_names}'
                 raise ModelError(msg)
         x0 = np.stack(starts, axis=1)
-    sim = Simulation(model, settings, x0, runs=runs)
-    singles = [first.model_type(p.params) for p in parts]
+    sim = Simulation(model, settings, x0, runs=len(parts))
     return sim, DisturbanceSchedule(first.model_type, [p.disturbances for p in parts]), singles
 
 
