@@ -96,9 +96,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from plant_sim.arrays import Value, is_batch, stack
+from plant_sim.batch import Batch, SingleRun, ops
+from plant_sim.delay import BatchDelayLine, DelayLine
 from plant_sim.model import FloatArray, Model, ModelError
 from plant_sim.schema import Constraint, param
-from plant_sim.delay import DelayLine
 
 # -- diesel generator set ------------------------------------------------------------------
 
@@ -150,9 +152,15 @@ class GensetParams:
     )
 
     def matrices(self) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """``(A, b, C)`` of eq. (4.5)."""
+        """``(A, b, C)`` of eq. (4.5) (one run's parameters)."""
         return (np.array([[self.a11, self.a12], [self.a21, self.a22]]), np.array([self.b1, self.b2]),
                 np.array([self.c1, self.c2]))
+
+
+def _solve2(p: GensetParams, r1: Value, r2: Value) -> tuple[Value, Value]:
+    """``A^-1 r`` for the 2x2 ``A`` of ``p`` by Cramer's rule, per run."""
+    det = p.a11 * p.a22 - p.a12 * p.a21
+    return (p.a22 * r1 - p.a12 * r2) / det, (p.a11 * r2 - p.a21 * r1) / det
 
 
 class Genset(Model):
@@ -162,7 +170,8 @@ class Genset(Model):
     ``[-u_op, 1 - u_op]`` (duty in [0, 1]); disturbance ``load`` (kW of electrical load, on
     the speed derivative only). Outputs ``speed_deviation`` (rpm, ``y = C x``) and ``speed``
     (rpm, ``nominal_speed + y``). Starts at the operating point: ``x(0) = 0``. The input gain
-    is negative (``C b < 0``): a controller applies its law to ``y_ref - y``.
+    is negative (``C b < 0``): a controller applies its law to ``y_ref - y``. Serves a batch of
+    runs too (:mod:`plant_sim.arrays`): the parameters may be ``(B,)`` arrays.
     """
 
     name = 'genset'
@@ -174,23 +183,29 @@ class Genset(Model):
     disturbance_names = ('load',)
 
     def __init__(self, params: GensetParams | None = None):
-        self.params = params or GensetParams()
-        self._a, self._b, self._c = self.params.matrices()
-        e = np.array([1.0 / self.params.c1, 0.0])
-        self._load = -self.params.load_scale * e
-        self._dc_gain = float(-self._c @ np.linalg.solve(self._a, self._b))
-        self._eta_gain = float(-self._c @ np.linalg.solve(self._a, e))
+        self.params = p = params or GensetParams()
+        e1 = 1.0 / p.c1                     # e = [1/c1, 0]
+        self._load = -p.load_scale * e1
+        self._dc_gain = -self._output(*_solve2(p, p.b1, p.b2))
+        self._eta_gain = -self._output(*_solve2(p, e1, 0.0))
+
+    def _output(self, x1: Value, x2: Value) -> Value:
+        return self.params.c1 * x1 + self.params.c2 * x2
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
-        return self._a @ x + self._b * u[0] + self._load * d[0]
+        p = self.params
+        o = ops(x)
+        x1, x2 = o.entries(x)
+        u1, d1 = o.entries(u)[0], o.entries(d)[0]
+        return o.vector(p.a11 * x1 + p.a12 * x2 + p.b1 * u1 + self._load * d1, p.a21 * x1 + p.a22 * x2 + p.b2 * u1)
 
     def h(self, x: FloatArray) -> FloatArray:
-        y = self._c @ x
-        return np.array([y, self.params.nominal_speed + y])
+        y = self._output(x[0], x[1])
+        return ops(x).vector(y, self.params.nominal_speed + y)
 
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
         u_op = self.params.operating_duty
-        return np.array([-u_op]), np.array([1.0 - u_op])
+        return stack(-u_op), stack(1.0 - u_op)
 
     def initial_state(self) -> FloatArray:
         return np.zeros(2)
@@ -276,16 +291,23 @@ def throttle_angle(u: float | FloatArray) -> float | FloatArray:
     return float(result) if result.ndim == 0 else result
 
 
-def choked_flow(pm: float, atmospheric_pressure: float = 1.0) -> float:
-    """Flow factor ``g(Pm)`` of the throttle: 1 when choked, 0 at ``Patm``, negative above (reverse flow)."""
-    pa = atmospheric_pressure
-    if pm <= 0.5 * pa:
-        return 1.0
-    if pm <= pa:
-        return 2.0 / pa * math.sqrt(pm * pa - pm * pm)
-    if pm < 2.0 * pa:
-        return -2.0 / pm * math.sqrt(pm * pa - pa * pa)
-    return -1.0
+def choked_flow(pm: Value, atmospheric_pressure: Value = 1.0) -> Value:
+    """Flow factor ``g(Pm)`` of the throttle: 1 when choked, 0 at ``Patm``, negative above (reverse flow).
+
+    Per run. Both square roots are one: with ``lo = min(Pm, Patm)``, ``hi = max(Pm, Patm)`` the
+    subsonic ``(2/Patm) sqrt(Pm Patm - Pm^2)`` and the reverse ``-(2/Pm) sqrt(Pm Patm - Patm^2)``
+    are ``+-(2/hi) sqrt(lo hi - lo^2)``, whose radicand is >= 0 wherever it is used (rounding
+    is monotone), so its ``abs`` changes nothing there and keeps the unused branch of a
+    negative ``Pm`` real.
+    """
+    return _choked(Batch if is_batch(pm) or is_batch(atmospheric_pressure) else SingleRun, pm, atmospheric_pressure)
+
+
+def _choked(o: _Ops, pm: Value, pa: Value) -> Value:
+    """:func:`choked_flow` with the per-run operations ``o`` (:data:`_Ops`)."""
+    lo, hi = o.minimum(pm, pa), o.maximum(pm, pa)
+    flow = (2.0 - 4.0 * (pm > pa)) / hi * o.sqrt(abs(lo * hi - lo * lo))    # abs: lo < 0 is choked, unused
+    return o.where(pm <= 0.5 * pa, 1.0, o.where(pm < 2.0 * pa, flow, -1.0))
 
 
 #: The ``torque_model`` choices (module docstring): no delay, the 180 deg delay, the per-stroke charge.
@@ -406,35 +428,39 @@ def _constants(p: ICEngineParams) -> _Constants:
         load=p.load_coefficient, n_min=p.stall_speed)
 
 
-def _pumped(c: _Constants, n: float, pm: float) -> float:
+def _pumped(c: _Constants, n: Value, pm: Value) -> Value:
     """Air flow out of the manifold into the cylinders, ``m_ao`` (g/s)."""
     return c.kmo0 + (c.kmo1 * n + c.kmo2 * n * pm + c.kmo3 * n * n) * pm
 
 
-def _charge(c: _Constants, n: float, pumped: float) -> float:
+#: The per-run operations the engine's pieces take first (:func:`plant_sim.batch.ops`).
+_Ops = type[SingleRun] | type[Batch]
+
+
+def _charge(o: _Ops, c: _Constants, n: Value, pumped: Value) -> Value:
     """The mean-value air charge per stroke ``m_a = m_ao pi / N`` (g)."""
-    return pumped * math.pi / max(n, c.n_min)
+    return pumped * math.pi / o.maximum(n, c.n_min)
 
 
-def _torque(c: _Constants, n: float, pumped: float, charge: float | None = None) -> float:
+def _torque(o: _Ops, c: _Constants, n: Value, pumped: Value, charge: Value | None = None) -> Value:
     """Engine torque ``Te`` (N m) at speed ``n``.
 
     From the pumped flow ``m_ao``, air charge ``m_a = m_ao pi / N`` (the mean-value model), or,
     when ``charge`` is given, from that air charge (g) of an earlier stroke.
     """
-    charge_torque = c.tma * pumped * math.pi / max(n, c.n_min) if charge is None else c.tma * charge
+    charge_torque = c.tma * pumped * math.pi / o.maximum(n, c.n_min) if charge is None else c.tma * charge
     return c.t0 + charge_torque + (c.tn + c.tnn * n) * n
 
 
-def _load_torque(c: _Constants, n: float, load_torque: float, appliance_power: float) -> float:
-    return c.load * n + load_torque + appliance_power / max(n, c.n_min)
+def _load_torque(o: _Ops, c: _Constants, n: Value, load_torque: Value, appliance_power: Value) -> Value:
+    return c.load * n + load_torque + appliance_power / o.maximum(n, c.n_min)
 
 
 def _settled_torque(c: _Constants, n: float, flow: float) -> float:
     """Engine torque at speed ``n`` once the manifold has settled for throttle flow ``flow``."""
     from scipy.optimize import brentq  # scipy loads in 0.5 s: only when a figure of merit is asked for
     pm = brentq(lambda pm: flow * choked_flow(pm, c.patm) - _pumped(c, n, pm), 0.0, c.patm, xtol=1e-14)
-    return _torque(c, n, _pumped(c, n, pm))
+    return _torque(SingleRun, c, n, _pumped(c, n, pm))
 
 
 def torque_range(params: ICEngineParams, n: float) -> tuple[float, float]:
@@ -455,7 +481,7 @@ def steady_state(params: ICEngineParams, n: float, load_torque: float = 0.0,
     c = _constants(params)
     if n <= c.n_min:
         return None
-    needed = _load_torque(c, n, load_torque, appliance_power)
+    needed = _load_torque(SingleRun, c, n, load_torque, appliance_power)
     charge = (needed - c.t0 - (c.tn + c.tnn * n) * n) / c.tma
     pumped = charge * n / math.pi
     a, b, k = c.kmo2 * n, c.kmo1 * n + c.kmo3 * n * n, c.kmo0 - pumped
@@ -486,6 +512,10 @@ class ICEngine(Model):
     the crank angle (``phi' = N`` from ``initial_crank_angle``; ``history_span``,
     ``history_origin``, :meth:`history_sample`) and hands it to :meth:`f` as ``past``. The
     state stays ``(N, Pm)``.
+
+    Serves a batch of runs too (:mod:`plant_sim.arrays`): the numeric parameters may be
+    ``(B,)`` arrays (``initial_crank_angle`` too), and a batch's ``past`` is a
+    :class:`plant_sim.delay.BatchDelayLine`, one line per run, read per run by :meth:`charge`.
     """
 
     name = 'ic_engine'
@@ -512,37 +542,38 @@ class ICEngine(Model):
             self.history_span = 3.0 * STROKE     # sampled: back to the start of the stroke before last
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray,
-          past: DelayLine | None = None) -> FloatArray:
-        c = self._c
-        n, pm = x.tolist()
-        load_torque, power = d.tolist()
-        flow = throttle_flow(u.item()) if self._angle_input else u.item()
+          past: DelayLine | BatchDelayLine | None = None) -> FloatArray:
+        c, o = self._c, ops(x)
+        n, pm = o.entries(x)
+        load_torque, power = o.entries(d)
+        flow = throttle_flow(o.entries(u)[0]) if self._angle_input else o.entries(u)[0]
         pumped = _pumped(c, n, pm)
         if self._torque_model == 'continuous':
-            torque = _torque(c, n, pumped)
+            torque = _torque(o, c, n, pumped)
         else:
             if past is None:
                 msg = (f'ic_engine: torque_model {self._torque_model!r} reads the past air charge; step the '
                        f'model with plant_sim.Simulation, which passes the delay line as past')
                 raise ModelError(msg)
-            torque = _torque(c, n, pumped, self.charge(past.key_at(t, n), past))
-        torque -= _load_torque(c, n, load_torque, power)
-        return np.array([torque / c.inertia, c.manifold * (flow * choked_flow(pm, c.patm) - pumped)])
+            torque = _torque(o, c, n, pumped, self.charge(past.key_at(t, n), past))
+        torque -= _load_torque(o, c, n, load_torque, power)
+        return o.vector(torque / c.inertia, c.manifold * (flow * _choked(o, pm, c.patm) - pumped))
 
-    def charge(self, phi: float, past: DelayLine) -> float:
-        """The air charge (g) that drives the torque at crank angle ``phi`` (delayed or sampled)."""
+    def charge(self, phi: Value, past: DelayLine | BatchDelayLine) -> Value:
+        """The air charge (g) that drives the torque at crank angle ``phi`` (delayed or sampled), per run."""
         if self._torque_model == 'delayed':
             return past.at(phi - STROKE)
-        stroke = math.floor(phi / STROKE)
+        stroke = (Batch if is_batch(phi) else SingleRun).floor(phi / STROKE)
         return past.mean((stroke - 2) * STROKE, (stroke - 1) * STROKE)
 
-    def history_sample(self, x: FloatArray) -> tuple[float, float]:
-        """``(N, m_a)`` at state ``x``: the crank angle's rate and the charge the delay line records."""
-        n = float(x[0])
-        return n, _charge(self._c, n, _pumped(self._c, n, float(x[1])))
+    def history_sample(self, x: FloatArray) -> tuple[Value, Value]:
+        """``(N, m_a)`` at state ``x``: the crank angle's rate and the charge the delay line records (per run)."""
+        o = ops(x)
+        n, pm = o.entries(x)
+        return n, _charge(o, self._c, n, _pumped(self._c, n, pm))
 
     def h(self, x: FloatArray) -> FloatArray:
-        return np.array([x[0], x[1], x[0] * 30.0 / math.pi])
+        return ops(x).vector(x[0], x[1], x[0] * 30.0 / math.pi)
 
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
         if self._angle_input:
@@ -567,7 +598,7 @@ class ICEngine(Model):
             return f'N = {n:g} rad/s is at or below the stall speed {c.n_min:g} rad/s'
         if steady_state(self.params, n, load_torque, power) is not None:
             return None
-        needed = _load_torque(c, n, load_torque, power)
+        needed = _load_torque(SingleRun, c, n, load_torque, power)
         parts = f'nominal {c.load * n:.1f} + load {load_torque:g} + appliances {power / n:.1f} N m'
         closed, wide_open = torque_range(self.params, n)
         if needed > wide_open:
@@ -577,7 +608,10 @@ class ICEngine(Model):
         return (f'N = {n:g} rad/s needs only {needed:.1f} N m of engine torque ({parts}) but even the '
                 f'closed throttle ({THROTTLE_MIN_ANGLE:.2f} deg) gives {closed:.1f} N m at that speed')
 
+    def stopped(self, x: FloatArray) -> bool | FloatArray:
+        return ops(x).where(x[0] < self._c.n_min, True, False)
+
     def stop_reason(self, x: FloatArray) -> str | None:
-        if x[0] < self._c.n_min:
+        if self.stopped(x):
             return f'engine stalled: N = {x[0]:.1f} rad/s < stall_speed {self._c.n_min:g} rad/s'
         return None

@@ -31,6 +31,10 @@ Jacobian is 5e-4 (``DoubleIntegrator``, ``sin_y``), 0 (``LevantTest``: a nilpote
 ``d sin(|x'| t) / dx' = t cos(|x'| t)``, so use ``substeps = 2`` for runs much longer than
 20 s at large speeds. ``f`` of ``LevantTest`` switches inside a step and the ``|x'|`` terms
 are not smooth, so RK4 there is first order across a switch.
+
+Every model serves a batch of runs too (:mod:`plant_sim.arrays`): ``f``, ``h``,
+``input_limits`` and ``stopped`` take ``(n, B)`` states and parameters whose numeric fields
+are ``(B,)`` arrays; ``setpoint_problems`` and ``stop_reason`` are for one run.
 """
 
 from __future__ import annotations
@@ -42,6 +46,8 @@ from typing import Any
 
 import numpy as np
 
+from plant_sim.arrays import Value, as_value, sign, stack
+from plant_sim.batch import ops, sin
 from plant_sim.model import FloatArray, Model
 from plant_sim.schema import Constraint, param
 
@@ -83,9 +89,9 @@ DOUBLE_INTEGRATOR_VARIANTS: dict[str, dict[str, float]] = {
 }
 
 
-def _double_integrator_coefficients(values: Mapping[str, Any]) -> dict[str, float]:
+def _double_integrator_coefficients(values: Mapping[str, Any]) -> dict[str, Value]:
     if values['variant'] == 'custom':
-        return {n: float(values[n]) for n in _DOUBLE_INTEGRATOR_COEFFICIENTS}
+        return {n: as_value(values[n]) for n in _DOUBLE_INTEGRATOR_COEFFICIENTS}
     return {**_DOUBLE_INTEGRATOR_COEFFICIENTS, **DOUBLE_INTEGRATOR_VARIANTS[values['variant']]}
 
 
@@ -107,7 +113,7 @@ class _Example(Model):
         return np.array(x, dtype=float)
 
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
-        lim = np.full(len(self.input_names), float(getattr(self.params, self.limit)))
+        lim = stack(*[getattr(self.params, self.limit)] * len(self.input_names))
         return -lim, lim
 
     def initial_state(self) -> FloatArray:
@@ -176,8 +182,9 @@ class DoubleIntegrator(_Example):
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
         f0, a, f_sin, f_cos, g0, g_sin, g_cos = self._c
         st, ct = math.sin(t), math.cos(t)
-        drift = f0 + a * math.sin(x[0]) + f_sin * st + f_cos * ct + d[0]
-        return np.array([x[1], drift + (g0 + g_sin * st + g_cos * ct) * u[0]])
+        o = ops(x)
+        drift = f0 + a * o.sin(x[0]) + f_sin * st + f_cos * ct + d[0]
+        return o.vector(x[1], drift + (g0 + g_sin * st + g_cos * ct) * u[0])
 
     def setpoint_problems(self, setpoint: Mapping[str, float], disturbance: FloatArray | None = None) -> list[str]:
         problems = _rate_of_held_problems(setpoint, 'y', 'dy')
@@ -238,13 +245,9 @@ class LevantTest(_Example):
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
         s, ds, dist = x
-        if abs(dist) > self.params.f_max:
-            rate = -math.copysign(1.0, dist)
-        elif s * ds < 0.0:
-            rate = -self.params.mu * math.copysign(1.0, ds)
-        else:
-            rate = 0.0
-        return np.array([ds, dist + u[0], rate])
+        o = ops(x)
+        rate = o.where(abs(dist) > self.params.f_max, -sign(dist), o.where(s * ds < 0.0, -self.params.mu * sign(ds), 0.0))
+        return o.vector(ds, dist + u[0], rate)
 
     def setpoint_problems(self, setpoint: Mapping[str, float], disturbance: FloatArray | None = None) -> list[str]:
         problems = _rate_of_held_problems(setpoint, 's', 'ds')
@@ -303,9 +306,9 @@ class UnderwaterVehicle(_Example):
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
         m0, m1, c0, c1 = self._m
-        v = x[1]
-        phase = math.sin(abs(v) * t)
-        return np.array([v, (u[0] - (c0 + c1 * phase) * v * abs(v)) / (m0 + m1 * phase)])
+        v, o = x[1], ops(x)
+        phase = o.sin(abs(v) * t)
+        return o.vector(v, (u[0] - (c0 + c1 * phase) * v * abs(v)) / (m0 + m1 * phase))
 
     def setpoint_problems(self, setpoint: Mapping[str, float], disturbance: FloatArray | None = None) -> list[str]:
         problems = _rate_of_held_problems(setpoint, 'x', 'dx', ' m/s')
@@ -387,13 +390,17 @@ class JetAircraft(_Example):
         self._inv_j = 1.0 / self.params.inertia
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
-        return np.array([0.5 * (1.0 + x[0] * x[0]) * x[1], u[0] * self._inv_j])
+        return ops(x).vector(0.5 * (1.0 + x[0] * x[0]) * x[1], u[0] * self._inv_j)
 
     def h(self, x: FloatArray) -> FloatArray:
-        return np.array([x[0], x[1], 2.0 * math.atan(x[0])])
+        o = ops(x)
+        return o.vector(x[0], x[1], 2.0 * o.atan(x[0]))
+
+    def stopped(self, x: FloatArray) -> bool | FloatArray:
+        return ops(x).where(abs(x[0]) <= self.params.x_max, False, True)    # NaN is not within x_max
 
     def stop_reason(self, x: FloatArray) -> str | None:
-        if abs(x[0]) <= self.params.x_max:
+        if not self.stopped(x):
             return None
         return (f'|x| = {abs(x[0]):.4g} > x_max = {self.params.x_max:g}: the attitude theta = 2 atan(x) is '
                 f'within {180.0 - math.degrees(2.0 * math.atan(self.params.x_max)):.2g} deg of the '
@@ -432,15 +439,15 @@ KHALIL_DIODE = (0.0, 17.76, -103.79, 229.62, -226.31, 83.72)
 _KHALIL = np.polynomial.Polynomial(KHALIL_DIODE)
 
 
-def _khalil_current(v: float) -> float:
-    """:data:`KHALIL_DIODE` at a scalar ``v`` by Horner's rule (fast inside ``f``)."""
+def _khalil_current(v: Value) -> Value:
+    """:data:`KHALIL_DIODE` at ``v`` per run by Horner's rule (fast inside ``f``)."""
     c0, c1, c2, c3, c4, c5 = KHALIL_DIODE
     return c0 + v * (c1 + v * (c2 + v * (c3 + v * (c4 + v * c5))))
 
 
-#: Diode characteristics: ``(g, g')`` on arrays and ``g`` on a float.
-_DIODES: dict[str, tuple[Callable[[Any], Any], Callable[[Any], Any], Callable[[float], float]]] = {
-    'sin': (np.sin, np.cos, math.sin),
+#: Diode characteristics: ``(g, g')`` on arrays and ``g`` per run (a float, or ``(B,)``).
+_DIODES: dict[str, tuple[Callable[[Any], Any], Callable[[Any], Any], Callable[[Value], Value]]] = {
+    'sin': (np.sin, np.cos, sin),
     'khalil': (_KHALIL, _KHALIL.deriv(), _khalil_current),
 }
 
@@ -534,7 +541,7 @@ class TunnelDiode(_Example):
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
         inv_c, inv_l, r = self._rates
-        return np.array([inv_c * (x[1] - self._g_scalar(x[0])), inv_l * (u[0] - x[0] - r * x[1])])
+        return ops(x).vector(inv_c * (x[1] - self._g_scalar(x[0])), inv_l * (u[0] - x[0] - r * x[1]))
 
     def equilibria(self, voltage: float) -> FloatArray:
         """The steady states ``(x1, x2)`` for a constant source voltage, one per row.
@@ -668,14 +675,14 @@ class Spacecraft(_Example):
     def __init__(self, params: SpacecraftParams | None = None):
         self.params = params or SpacecraftParams()
         p = self.params
-        self._a = tuple(float(v) for v in p.euler_coefficients())
+        self._a = tuple(as_value(v) for v in p.euler_coefficients())
         self._inv_j = (1.0 / p.j1, 1.0 / p.j2, 1.0 / p.j3)
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
         a1, a2, a3 = self._a
         b1, b2, b3 = self._inv_j
         w1, w2, w3 = x
-        return np.array([a1 * w2 * w3 + b1 * u[0], a2 * w3 * w1 + b2 * u[1], a3 * w1 * w2 + b3 * u[2]])
+        return ops(x).vector(a1 * w2 * w3 + b1 * u[0], a2 * w3 * w1 + b2 * u[1], a3 * w1 * w2 + b3 * u[2])
 
     def setpoint_problems(self, setpoint: Mapping[str, float], disturbance: FloatArray | None = None) -> list[str]:
         p = self.params
@@ -733,7 +740,8 @@ class TwoInput(_Example):
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
         st = math.sin(t)
-        return np.array([math.cos(x[1]) + st + u[0], x[0] + st + u[1]])
+        o = ops(x)
+        return o.vector(o.cos(x[1]) + st + u[0], x[0] + st + u[1])
 
     def setpoint_problems(self, setpoint: Mapping[str, float], disturbance: FloatArray | None = None) -> list[str]:
         lim = self.params.u_max

@@ -95,13 +95,17 @@ the manifold's, -64 1/s at 1.5 krpm and 0.9 bar (the sensor's -20, the film's -4
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
+from plant_sim.arrays import Value, is_batch
+from plant_sim.batch import Batch, SingleRun, ops
 from plant_sim.model import FloatArray, Model
 from plant_sim.schema import Constraint, param
 
@@ -117,6 +121,8 @@ THROTTLE_MAX = 90.0
 SPARK_MIN, SPARK_MAX = 0.0, 60.0
 #: Largest injected fuel flow (kg/s): four injectors of about 3 g/s each.
 FUEL_MAX = 0.012
+#: Degrees to radians and back, the factors of ``math.radians`` and ``math.degrees`` (bit-identical).
+_RADIANS, _DEGREES = math.pi / 180.0, 180.0 / math.pi
 
 
 @dataclass(frozen=True)
@@ -199,6 +205,13 @@ class MeanValueEngine(Model):
     ``throttle`` ``alpha`` (deg, [alpha0, 90]). Disturbance ``load_torque`` (N m, unknown to a
     controller). Outputs ``lam``, ``afr = 14.67 lam``, ``n``, ``p``, ``m_ff`` and
     ``speed_rpm``. Stops below ``stall_speed``.
+
+    Serves a batch of runs too (:mod:`plant_sim.arrays`): the parameters may be ``(B,)``
+    arrays, and every method that takes a state or signals (``f``, ``h``, :meth:`terms`,
+    :meth:`beta1`, :meth:`spark_for_efficiency`, ...) takes per-run values, so that a law
+    that inverts the model serves a batch as well. :meth:`steady_state` gives ``(4, B)``
+    states with NaN for the runs that have no equilibrium there; ``setpoint_problems`` and
+    ``stop_reason`` are for one run.
     """
 
     name = 'mvem'
@@ -212,113 +225,124 @@ class MeanValueEngine(Model):
     def __init__(self, params: MvemParams | None = None):
         self.params = params or MvemParams()
         p = self.params
-        self._k20 = p.throttle_flow_constant * p.ambient_pressure / math.sqrt(p.ambient_temperature)
+        #: Whether a parameter varies over a batch of runs (then every method works per run).
+        self._batch = any(is_batch(getattr(p, field.name)) for field in dataclasses.fields(p))
+        self._k20 = p.throttle_flow_constant * p.ambient_pressure / self._ops().sqrt(p.ambient_temperature)
         self._pumping = 1e5 * p.displacement * 1000.0 / (120.0 * p.gas_constant * p.manifold_temperature)
         self._manifold = 1e-5 * p.gas_constant * p.manifold_temperature / p.manifold_volume
         self._x0 = self.steady_state(1.55, 0.9)
-        if self._x0 is None:
-            msg = 'mvem: the parameters give no equilibrium at 1.55 krpm and 0.9 bar for the initial state'
+        if self._x0 is None or not np.all(np.isfinite(self._x0.state)):
+            runs = '' if self._x0 is None else f' in run(s) {np.flatnonzero(np.isnan(self._x0.state[0])).tolist()}'
+            msg = f'mvem: the parameters give no equilibrium at 1.55 krpm and 0.9 bar for the initial state{runs}'
             raise ValueError(msg)
 
-    # -- the model's pieces, one definition each ---------------------------------------
-    def air_flow(self, n: float, p: float) -> float:
+    def _ops(self, *values: Value) -> _Ops:
+        """The per-run operations for ``values`` and the parameters: a batch if any of them is per run."""
+        return Batch if self._batch or any(is_batch(v) for v in values) else SingleRun
+
+    # -- the model's pieces, one definition each; ``o`` are the per-run operations (from f) ---
+    def air_flow(self, n: Value, p: Value) -> Value:
         """Air flow into the cylinders ``m_ap`` (kg/s), speed-density (§4.6.1)."""
         return self._pumping * (self.params.k18 * p + self.params.k19) * n
 
-    def beta2(self, p: float) -> float:
-        """Pressure-ratio factor of the throttle flow; 0 at and above ``pa``."""
-        q = self.params
+    def beta2(self, p: Value, o: _Ops | None = None) -> Value:
+        """Pressure-ratio factor of the throttle flow; 0 at and above ``pa``.
+
+        Per run: the middle branch is evaluated at ``pr`` clipped to ``[pc, 1]`` (where it is
+        used, ``pr`` itself), so that no branch takes a power of a negative ratio.
+        """
+        q, o = self.params, o or self._ops(p)
         pr = p / q.ambient_pressure
-        if pr <= q.critical_pressure_ratio:
-            return 1.0
-        if pr >= 1.0:
-            return 0.0
-        return math.sqrt(max(pr ** q.beta2_p1 - pr ** q.beta2_p2, 0.0)) / q.beta2_pn
+        mid = o.clip(pr, q.critical_pressure_ratio, 1.0)
+        middle = o.sqrt(o.maximum(mid ** q.beta2_p1 - mid ** q.beta2_p2, 0.0)) / q.beta2_pn
+        return o.where(pr <= q.critical_pressure_ratio, 1.0, o.where(pr >= 1.0, 0.0, middle))
 
-    def throttle_air(self, p: float, beta1: float) -> float:
+    def throttle_air(self, p: Value, beta1: Value, o: _Ops | None = None) -> Value:
         """Air flow past the throttle plate ``m_at`` (kg/s) for ``beta1 = 1 - cos(alpha - alpha0)``."""
-        return self._k20 * beta1 * self.beta2(p)
+        return self._k20 * beta1 * self.beta2(p, o)
 
-    def beta1(self, alpha: float) -> float:
-        return 1.0 - math.cos(math.radians(alpha - self.params.closed_throttle))
+    def beta1(self, alpha: Value, o: _Ops | None = None) -> Value:
+        return 1.0 - (o or self._ops(alpha)).cos((alpha - self.params.closed_throttle) * _RADIANS)
 
-    def throttle_for_beta1(self, beta1: float) -> float:
+    def throttle_for_beta1(self, beta1: Value) -> Value:
         """The throttle angle (deg) with ``1 - cos(alpha - alpha0) = beta1``, clipped to the range."""
-        b = min(max(beta1, 0.0), self.beta1(THROTTLE_MAX))
-        return self.params.closed_throttle + math.degrees(math.acos(1.0 - b))
+        o = self._ops(beta1)
+        b = o.minimum(o.maximum(beta1, 0.0), self.beta1(THROTTLE_MAX, o))
+        return self.params.closed_throttle + o.acos(1.0 - b) * _DEGREES
 
-    def mbt_spark(self, n: float, p: float) -> float:
+    def mbt_spark(self, n: Value, p: Value, o: _Ops | None = None) -> Value:
         """Maximum brake torque spark timing ``theta_mbt`` (deg), eq. (4.24)."""
-        q = self.params
-        n47 = 4.7 * min(n, 4.8)
-        return min(q.k14 * p + q.k15 + n47, q.k16 * p + q.k17 + n47, MBT_CAP)
+        q, o = self.params, o or self._ops(n, p)
+        n47 = 4.7 * o.minimum(n, 4.8)
+        return o.minimum(o.minimum(q.k14 * p + q.k15 + n47, q.k16 * p + q.k17 + n47), MBT_CAP)
 
-    def spark_efficiency(self, theta: float, theta_mbt: float) -> float:
+    def spark_efficiency(self, theta: Value, theta_mbt: Value, o: _Ops | None = None) -> Value:
         """``eta_is = exp(-(theta - theta_mbt)^2 / (2 w^2))`` (see the module docstring)."""
-        return math.exp(-0.5 * ((theta - theta_mbt) / self.params.spark_width) ** 2)
+        return (o or self._ops(theta, theta_mbt)).exp(-0.5 * ((theta - theta_mbt) / self.params.spark_width) ** 2)
 
-    def spark_for_efficiency(self, eta: float, theta_mbt: float) -> float:
+    def spark_for_efficiency(self, eta: Value, theta_mbt: Value) -> Value:
         """The advanced-side spark (deg) with ``eta_is = eta`` (``eta`` clipped to (0, 1]), clipped to the range."""
-        e = min(max(eta, 1e-12), 1.0)
-        theta = theta_mbt + self.params.spark_width * math.sqrt(-2.0 * math.log(e))
-        return min(max(theta, SPARK_MIN), SPARK_MAX)
+        o = self._ops(eta, theta_mbt)
+        e = o.minimum(o.maximum(eta, 1e-12), 1.0)
+        theta = theta_mbt + self.params.spark_width * o.sqrt(-2.0 * o.log(e))
+        return o.minimum(o.maximum(theta, SPARK_MIN), SPARK_MAX)
 
-    def efficiency(self, n: float, p: float, lam: float) -> float:
+    def efficiency(self, n: Value, p: Value, lam: Value, o: _Ops | None = None) -> Value:
         """``eta_in(n) eta_ip(p) eta_il(lam)``, the indicated efficiency at MBT spark."""
-        q = self.params
-        eta_n = q.k6 * (1.0 - q.k7 * max(n, 1e-3) ** -0.36)
+        q, o = self.params, o or self._ops(n, p, lam)
+        eta_n = q.k6 * (1.0 - q.k7 * o.maximum(n, 1e-3) ** -0.36)
         eta_p = q.k8 + (q.k9 - q.k10 * p) * p
         eta_l = -q.k11 + (q.k12 - q.k13 * lam) * lam
         return eta_n * eta_p * eta_l
 
-    def losses(self, n: float, p: float) -> float:
+    def losses(self, n: Value, p: Value) -> Value:
         """Friction, pumping and load power ``P_l + P_b`` (kW), eq. (4.22-4.23)."""
         q = self.params
         return n * (q.k1 + (q.k2 + q.k3 * n) * n) + n * (-q.k4 + q.k5 * n) * p + q.load_coefficient * n ** 3
 
-    def load_power(self, n: float, load_torque: float) -> float:
+    def load_power(self, n: Value, load_torque: Value) -> Value:
         """Power (kW) of an extra load torque (N m) at ``n`` krpm."""
         return load_torque * math.pi / 30.0 * n
 
-    def cylinder_lambda(self, x: FloatArray, fuel: float) -> float:
+    def cylinder_lambda(self, x: FloatArray, fuel: Value) -> Value:
         """In-cylinder normalised air-fuel ratio ``lam_c`` for state ``x`` and injected ``fuel``."""
         m_f = x[0] + (1.0 - self.params.film_fraction) * fuel
-        return self.air_flow(x[1], x[2]) / (STOICHIOMETRIC_AFR * max(m_f, 1e-12))
+        return self.air_flow(x[1], x[2]) / (STOICHIOMETRIC_AFR * self._ops(m_f).maximum(m_f, 1e-12))
 
-    def terms(self, n: float, p: float, lam: float = 1.0) -> Terms:
+    def terms(self, n: Value, p: Value, lam: Value = 1.0) -> Terms:
         """Speed and pressure equations in the canonical form of eq. (4.26) at ``(n, p)``.
 
         The fuel is the one that gives the air-fuel ratio ``lam``, ``m_f = m_ap / (14.67 lam)``.
         """
-        q = self.params
+        q, o = self.params, self._ops(n, p, lam)
         m_ap = self.air_flow(n, p)
         m_f = m_ap / (STOICHIOMETRIC_AFR * lam)
-        denominator = CRANK_FACTOR * q.inertia * max(n, q.stall_speed)
-        g_n = q.heating_value * self.efficiency(n, p, lam) * m_f / denominator
+        denominator = CRANK_FACTOR * q.inertia * o.maximum(n, q.stall_speed)
+        g_n = q.heating_value * self.efficiency(n, p, lam, o) * m_f / denominator
         f_n = -self.losses(n, p) / denominator
-        return Terms(f_n, g_n, -self._manifold * m_ap, self._manifold * self._k20 * self.beta2(p))
+        return Terms(f_n, g_n, -self._manifold * m_ap, self._manifold * self._k20 * self.beta2(p, o))
 
     # -- Model ------------------------------------------------------------------------
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
-        q = self.params
-        m_ff, n, p, lam = x.tolist()
-        fuel, theta, alpha = u.tolist()
+        q, o = self.params, ops(x)
+        m_ff, n, p, lam = o.entries(x)
+        fuel, theta, alpha = o.entries(u)
         m_f = m_ff + (1.0 - q.film_fraction) * fuel
         m_ap = self.air_flow(n, p)
-        lam_c = m_ap / (STOICHIOMETRIC_AFR * max(m_f, 1e-12))
-        eta = self.efficiency(n, p, lam_c) * self.spark_efficiency(theta, self.mbt_spark(n, p))
-        power = q.heating_value * eta * m_f - self.losses(n, p) - self.load_power(n, float(d[0]))
-        return np.array([
+        lam_c = m_ap / (STOICHIOMETRIC_AFR * o.maximum(m_f, 1e-12))
+        eta = self.efficiency(n, p, lam_c, o) * self.spark_efficiency(theta, self.mbt_spark(n, p, o), o)
+        power = q.heating_value * eta * m_f - self.losses(n, p) - self.load_power(n, o.entries(d)[0])
+        return o.vector(
             (-m_ff + q.film_fraction * fuel) / q.film_time_constant,
-            power / (CRANK_FACTOR * q.inertia * max(n, q.stall_speed)),
-            self._manifold * (self.throttle_air(p, self.beta1(alpha)) - m_ap),
-            (lam_c - lam) / q.sensor_time_constant])
+            power / (CRANK_FACTOR * q.inertia * o.maximum(n, q.stall_speed)),
+            self._manifold * (self.throttle_air(p, self.beta1(alpha, o), o) - m_ap),
+            (lam_c - lam) / q.sensor_time_constant)
 
     def h(self, x: FloatArray) -> FloatArray:
-        return np.array([x[3], STOICHIOMETRIC_AFR * x[3], x[1], x[2], x[0], 1000.0 * x[1]])
+        return ops(x).vector(x[3], STOICHIOMETRIC_AFR * x[3], x[1], x[2], x[0], 1000.0 * x[1])
 
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
-        return (np.array([0.0, SPARK_MIN, self.params.closed_throttle]),
+        return (self._ops().vector(0.0, SPARK_MIN, self.params.closed_throttle),
                 np.array([FUEL_MAX, SPARK_MAX, THROTTLE_MAX]))
 
     def initial_state(self) -> FloatArray:
@@ -341,24 +365,38 @@ class MeanValueEngine(Model):
             problems.append(reason)
         return problems
 
-    def steady_state(self, n: float, p: float, lam: float = 1.0, load_torque: float = 0.0) -> SteadyState | None:
+    def steady_state(self, n: Value, p: Value, lam: Value = 1.0, load_torque: Value = 0.0) -> SteadyState | None:
         """The equilibrium at speed ``n`` (krpm), pressure ``p`` (bar) and ratio ``lam``, or None.
 
         Balances: film ``m_ff = X m_fi``, so the cylinders receive ``m_f = m_fi``; air in = out,
         ``m_at = m_ap``, gives ``beta1 = m_ap / (k20 beta2)``; lambda ``m_f = m_ap / (14.67 lam)``;
         power ``Hu eta_i m_f = P_l + P_b + P_d`` gives the spark efficiency. None when an input
-        would leave its range (see :meth:`setpoint_problems`).
+        would leave its range (see :meth:`setpoint_problems`). For a batch (per-run parameters
+        or arguments) the state and inputs are ``(4, B)`` and ``(3, B)``, NaN for the runs that
+        have no equilibrium there.
         """
         q = self.params
-        if n <= q.stall_speed or not 0.0 < p < q.ambient_pressure or _infeasible(self, n, p, lam, load_torque):
+        ranged = np.logical_and(n > q.stall_speed, np.logical_and(p > 0.0, p < q.ambient_pressure))
+        if not is_batch(ranged) and not ranged:
             return None
-        fuel, eta_is, beta1 = _balance(self, n, p, lam, load_torque)
-        theta = self.spark_for_efficiency(eta_is, self.mbt_spark(n, p))
-        state = np.array([q.film_fraction * fuel, n, p, lam])
-        return SteadyState(state, np.array([fuel, theta, self.throttle_for_beta1(beta1)]), eta_is, beta1)
+        with np.errstate(all='ignore'):
+            fuel, eta_is, beta1, theta, checks = _equilibrium(self, n, p, lam, load_torque)
+            failed = functools.reduce(np.logical_or, (fails for fails, _ in checks))
+            holds = np.logical_and(ranged, np.logical_not(failed))
+            if not is_batch(holds) and not holds:
+                return None
+            o = self._ops(n, p, lam, load_torque)
+            state = o.vector(q.film_fraction * fuel, n, p, lam)
+            inputs = o.vector(fuel, theta, self.throttle_for_beta1(beta1))
+        if is_batch(holds):
+            state, inputs = (np.where(holds, v.reshape(len(v), -1), np.nan) for v in (state, inputs))
+        return SteadyState(state, inputs, eta_is, beta1)
+
+    def stopped(self, x: FloatArray) -> bool | FloatArray:
+        return ops(x).where(x[1] < self.params.stall_speed, True, False)
 
     def stop_reason(self, x: FloatArray) -> str | None:
-        if x[1] < self.params.stall_speed:
+        if self.stopped(x):
             return f'engine stalled: n = {x[1]:.3f} krpm < stall_speed {self.params.stall_speed:g} krpm'
         return None
 
@@ -368,11 +406,11 @@ class SteadyState(NamedTuple):
 
     state: FloatArray       # m_ff, n, p, lam
     inputs: FloatArray      # fuel, spark, throttle
-    spark_efficiency: float
-    beta1: float
+    spark_efficiency: Value
+    beta1: Value
 
 
-def _balance(model: MeanValueEngine, n: float, p: float, lam: float, load: float) -> tuple[float, float, float]:
+def _balance(model: MeanValueEngine, n: Value, p: Value, lam: Value, load: Value) -> tuple[Value, Value, Value]:
     """``(fuel, eta_is, beta1)`` that make every derivative vanish at ``(n, p, lam)``."""
     q = model.params
     m_ap = model.air_flow(n, p)
@@ -380,26 +418,41 @@ def _balance(model: MeanValueEngine, n: float, p: float, lam: float, load: float
     # film at rest: m_ff = X m_fi, so m_f = X m_fi + (1 - X) m_fi = m_fi
     power = model.losses(n, p) + model.load_power(n, load)
     eta_is = power / (q.heating_value * model.efficiency(n, p, lam) * m_f)
-    b2 = model.beta2(p)
-    beta1 = m_ap / (model.throttle_air(p, 1.0)) if b2 > 0 else math.inf
+    passes = model.beta2(p) > 0                      # no air passes at and above the ambient pressure
+    where = model._ops(p).where
+    beta1 = where(passes, m_ap / where(passes, model.throttle_air(p, 1.0), 1.0), math.inf)
     return m_f, eta_is, beta1
 
 
-def _infeasible(model: MeanValueEngine, n: float, p: float, lam: float, load: float) -> str | None:
+def _equilibrium(model: MeanValueEngine, n: Value, p: Value, lam: Value,
+                 load: Value) -> tuple[Value, Value, Value, Value, tuple[tuple[Value, Callable[[], str]], ...]]:
+    """``(fuel, eta_is, beta1, spark)`` of the equilibrium and the checks on them: per check,
+    whether it fails (per run) and why (one run)."""
     fuel, eta_is, beta1 = _balance(model, n, p, lam, load)
-    if eta_is > 1.0:
-        return (f'n = {n:g} krpm at p = {p:g} bar needs a spark efficiency of {eta_is:.3f} > 1 '
-                f'(more torque than MBT spark gives, load torque {load:g} N m)')
-    if eta_is <= 0.0:
-        return f'n = {n:g} krpm at p = {p:g} bar needs a negative torque'
-    if beta1 > model.beta1(THROTTLE_MAX):
-        return f'p = {p:g} bar at n = {n:g} krpm needs more air than the wide-open throttle passes'
-    if fuel > FUEL_MAX:
-        return f'n = {n:g} krpm at p = {p:g} bar needs {fuel:.4f} kg/s of fuel, more than {FUEL_MAX:g}'
-    theta = model.spark_for_efficiency(eta_is, model.mbt_spark(n, p))
-    if abs(model.spark_efficiency(theta, model.mbt_spark(n, p)) - eta_is) > 1e-9:
-        return f'n = {n:g} krpm at p = {p:g} bar needs a spark advance outside {SPARK_MIN:g}-{SPARK_MAX:g} deg'
-    return None
+    mbt = model.mbt_spark(n, p)
+    theta = model.spark_for_efficiency(eta_is, mbt)
+    checks = (
+        (eta_is > 1.0, lambda: f'n = {n:g} krpm at p = {p:g} bar needs a spark efficiency of {eta_is:.3f} > 1 '
+                               f'(more torque than MBT spark gives, load torque {load:g} N m)'),
+        (eta_is <= 0.0, lambda: f'n = {n:g} krpm at p = {p:g} bar needs a negative torque'),
+        (beta1 > model.beta1(THROTTLE_MAX),
+         lambda: f'p = {p:g} bar at n = {n:g} krpm needs more air than the wide-open throttle passes'),
+        (fuel > FUEL_MAX,
+         lambda: f'n = {n:g} krpm at p = {p:g} bar needs {fuel:.4f} kg/s of fuel, more than {FUEL_MAX:g}'),
+        (abs(model.spark_efficiency(theta, mbt) - eta_is) > 1e-9,
+         lambda: f'n = {n:g} krpm at p = {p:g} bar needs a spark advance outside {SPARK_MIN:g}-{SPARK_MAX:g} deg'),
+    )
+    return fuel, eta_is, beta1, theta, checks
+
+
+def _infeasible(model: MeanValueEngine, n: float, p: float, lam: float, load: float) -> str | None:
+    """Why no inputs within their ranges hold ``(n, p, lam)`` (one run), or None."""
+    *_, checks = _equilibrium(model, n, p, lam, load)
+    return next((why() for fails, why in checks if fails), None)
+
+
+#: The per-run operations the model's pieces take (:func:`plant_sim.batch.ops`).
+_Ops = type[SingleRun] | type[Batch]
 
 
 def steady_state(params: MvemParams, n: float, p: float, lam: float = 1.0,
