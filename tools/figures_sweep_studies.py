@@ -4,7 +4,8 @@
    ``khan_regions`` (``y'' = 1 + u``, so ``sup F/G = 1``, from ``y = 1`` at rest, k = W = 1),
    ``hosm sweep`` over a grid of ``u0`` x ``lambda``. Figure ``doc/figures/sweep_khan_regions.png``:
    the IAE of ``y`` at each grid point (colour, log scale), the points that did not converge
-   crossed out (the sweep's ``converged``: settled within 2 % of the unit step and sliding),
+   crossed out (the sweep's ``converged``: settled within 2 % of the unit step and sliding, and
+   here also settled at least ``HELD`` s before the end),
    and the sufficient condition ``lambda > u0 > sup F/G`` of eq. 5.35 drawn: the line
    ``u0 = F/G = 1`` and the diagonal ``lambda = u0``. §5.4.6 reads: unbounded for
    ``u0 < F/G``, unbounded oscillation for ``lambda < u0``, a constant-amplitude oscillation
@@ -23,7 +24,8 @@ Prints the ``hosm sweep`` commands, their summaries (the tool's worst-case table
 summary for the README. The grid's size and the number of draws are options (the defaults are
 the README's: 15 x 17 grid points, 200 draws, seed 1).
 
-Usage: ``python tools/figures_sweep_studies.py [--grid 15x17] [--draws 200] [--out doc/figures]``.
+Usage: ``python tools/figures_sweep_studies.py [--study both|khan|engine] [--grid 15x17] [--draws 200]
+[--seed 1] [--out doc/figures]``.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hosm_ros import offline
 from hosm_ros.sweep import table
 
 #: sup F/G of eq. 5.31 (F = 1, G = 1).
@@ -45,6 +48,9 @@ F_OVER_G = 1.0
 #: gains lie within it, u0 = 0.5 ... 2, lambda = 2 ... 5.5).
 U0_RANGE = (0.2, 3.0)
 LAM_RANGE = (0.2, 4.0)
+#: A run counts as converged when it also stayed settled for the last HELD s (a choice: the
+#: last tenth of the 20 s run).
+HELD = 2.0
 SCALES = ('inertia_scale', 'spark_scale', 'afr_scale', 'manifold_scale')
 HISTOGRAMS = (('N.settling_time', 'settling time of the worst step [s]'),
               ('N.overshoot_percent', 'overshoot of the worst step [%]'),
@@ -84,7 +90,11 @@ def khan_regions(folder: Path, out: Path, grid: tuple[int, int]) -> str:
                 '--grid', f'controller:lam={LAM_RANGE[0]}:{LAM_RANGE[1]}:{grid[1]}', '--out', str(csv)])
     c = columns(csv)
     u0, lam = numbers(c['controller:u0']), numbers(c['controller:lam'])
-    iae, ok = numbers(c['y.iae']), c['converged'].astype(bool)
+    # converged: the sweep's judgement, and settled at least HELD s before the end (an oscillation
+    # whose last samples happen to lie in the band is "settled" at the very end by the metric)
+    held_until = offline.load('khan_regions').duration - HELD
+    iae = numbers(c['y.iae'])
+    ok = c['converged'].astype(bool) & (np.nan_to_num(numbers(c['y.settling_time']), nan=np.inf) <= held_until)
     us, ls = np.unique(u0), np.unique(lam)
     value = np.full((len(ls), len(us)), math.nan)
     conv = np.zeros_like(value, dtype=bool)
@@ -93,7 +103,7 @@ def khan_regions(folder: Path, out: Path, grid: tuple[int, int]) -> str:
         value[i, j], conv[i, j] = v, good
     inside = (lam > u0) & (u0 > F_OVER_G)
     with plt.rc_context(STYLE):
-        fig, ax = plt.subplots(figsize=(7.0, 5.2), layout='constrained')
+        fig, ax = plt.subplots(figsize=(7.0, 5.8), layout='constrained')
         finite = value[np.isfinite(value) & (value > 0)]
         mesh = ax.pcolormesh(us, ls, value, shading='nearest', cmap='viridis_r',
                              norm=LogNorm(finite.min(), finite.max()))
@@ -112,13 +122,14 @@ def khan_regions(folder: Path, out: Path, grid: tuple[int, int]) -> str:
         ax.set_ylabel('lambda')
         ax.set_title(f"Khan's law on y'' = 1 + u (Khan 2003 eq. 5.31), k = W = 1: {len(u0)} runs of hosm sweep",
                      fontsize=10)
-        ax.legend(loc='lower right', fontsize=8, framealpha=0.9)
+        fig.legend(loc='outside lower center', ncols=2, fontsize=8)
         path = out / 'sweep_khan_regions.png'
         fig.savefig(path)
         plt.close(fig)
     print(f'figure: {path}')
+    odd = ', '.join(f'(u0 = {a:.3g}, lambda = {b:.3g})' for a, b in zip(u0[~inside & ok], lam[~inside & ok]))
     return (f'| Khan regions | {len(u0)} | {int(np.sum(inside & ok))} of {int(np.sum(inside))} inside eq. 5.35 '
-            f'converged; {int(np.sum(~inside & ok))} of {int(np.sum(~inside))} outside it |')
+            f'converged; {int(np.sum(~inside & ok))} of {int(np.sum(~inside))} outside it{": " + odd if odd else ""} |')
 
 
 def engine_variations(folder: Path, out: Path, draws: int, seed: int) -> str:
@@ -166,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--grid', default='15x17', help="u0 x lambda points of the map (default 15x17)")
     parser.add_argument('--draws', type=int, default=200, help='Monte Carlo draws of the engine (default 200)')
     parser.add_argument('--seed', type=int, default=1, help='seed of the draws (default 1)')
+    parser.add_argument('--study', choices=('both', 'khan', 'engine'), default='both',
+                        help='which study (default both)')
     parser.add_argument('--out', type=Path, default=Path(__file__).resolve().parent.parent / 'doc' / 'figures')
     args = parser.parse_args(argv)
     try:
@@ -176,7 +189,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f'--grid takes Nu0xNlambda with both at least 2, e.g. 15x17, not {args.grid!r}')
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
-        rows = [khan_regions(Path(tmp), args.out, grid), engine_variations(Path(tmp), args.out, args.draws, args.seed)]
+        rows = [khan_regions(Path(tmp), args.out, grid)] if args.study in ('both', 'khan') else []
+        if args.study in ('both', 'engine'):
+            rows.append(engine_variations(Path(tmp), args.out, args.draws, args.seed))
     print('\n| study | runs | result |\n| --- | --- | --- |\n' + '\n'.join(rows))
     return 0
 
