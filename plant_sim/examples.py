@@ -244,10 +244,10 @@ class LevantTest(_Example):
         self.params = params or LevantTestParams()
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
-        s, ds, dist = x
         o = ops(x)
+        s, ds, dist = o.entries(x)
         rate = o.where(abs(dist) > self.params.f_max, -sign(dist), o.where(s * ds < 0.0, -self.params.mu * sign(ds), 0.0))
-        return o.vector(ds, dist + u[0], rate)
+        return o.vector(ds, dist + o.entries(u)[0], rate)
 
     def setpoint_problems(self, setpoint: Mapping[str, float], disturbance: FloatArray | None = None) -> list[str]:
         problems = _rate_of_held_problems(setpoint, 's', 'ds')
