@@ -2,7 +2,7 @@
 scenario:
   name: khan_regions
   description: >
-    y'' = 1 + u (eq. 5.31, F/G = 1) from y = 1 at rest at a 1 ms step, Khan's law with u0 = 1.5, lambda = 2, k = 1, W = 1 inside the sufficient region lambda > u0 > F/G = 1: y settles to within a few thousandths in about 10 s. The law accepts lambda <= u0 here (allow_nonconvergent), so hosm sweep can map the whole (u0, lambda) plane of §5.4.
+    y'' = 1 + u (eq. 5.31, F/G = 1) from y = 1 at rest at a 1 ms step, Khan's law with u0 = 1.5, lambda = 3, k = 1, W = 1 inside the sufficient region lambda > u0 > F/G = 1: y stays within 0.02 from about 12 s and is below 0.01 by 20 s. The law accepts lambda <= u0 here (allow_nonconvergent), so hosm sweep can map the whole (u0, lambda) plane of §5.4.
   mode: lockstep
   duration: 20.0
   record:
@@ -19,7 +19,7 @@ scenario:
       parameters:
         dt: 0.001
         u0: [1.5]
-        lam: [2.0]
+        lam: [3.0]
         k: [1.0]
         W: [1.0]
         allow_nonconvergent: true
