@@ -129,15 +129,18 @@ class BatchDelayLine:
     together (one per control period), so they are held as rows of ``(samples, B)`` arrays,
     each column one run's line with its own keys.
 
-    A read finds, per run, the sample at or before its key by counting the samples at or
-    before it within a window at the end of the rows: a read at most ``span`` behind its run's
-    last key (every read of the model that sets ``span``) is in the window, which starts at
-    the last row whose key is that far behind in every run; a read further back counts over
-    all rows. The count is one comparison of the window with the keys, ``O(window * B)``; a
-    choice made on measurements (CPU time on the loaded 2-core machine, the engine's window of
-    34 rows, 3 pi of crank at 300 rad/s and 1 ms): locating the reads takes 20 us at B = 5 and
-    60 us at B = 1000, against 19 us and 3.6-5 ms for ``np.searchsorted`` run by run; a whole
-    ``at`` costs 80-120 us, a ``mean`` (both ends in one count) 90-220 us.
+    A read finds, per run, the sample at or before its key. First where the last read of the
+    same shape found it, if that is still every run's (an integrator's stages read about one
+    sample apart: a check of two keys per run); else by counting the samples at or before it
+    within a window at the end of the rows: a read at most ``span`` behind its run's last key
+    (every read of the model that sets ``span``) is in the window, which starts at the last row
+    whose key is that far behind in every run; a read further back counts over all rows. The
+    count is one comparison of the window with the keys, ``O(window * B)``; a choice made on
+    measurements (CPU time on the loaded 2-core machine, the engine's window of 34 rows, 3 pi
+    of crank at 300 rad/s and 1 ms): counting takes 20 us at B = 5 and 60 us at B = 1000,
+    against 19 us and 3.5-5 ms for ``np.searchsorted`` run by run; the check of the last rows
+    16 and 24 us. The IC engine's batch step at B = 1000 (RK4, 10 sub-steps) costs 8.7 ms
+    with ``delayed`` and 11.4 ms with ``sampled`` torque, against 4.4 ms ``continuous``.
 
     Where :class:`DelayLine` raises for one run, the batch gives NaN for that run and goes on
     with the others (a run that fails is ended by its driver and NaN never reaches another
@@ -171,6 +174,7 @@ class BatchDelayLine:
         self._pruned = False
         self._broken = np.zeros(runs, dtype=bool)
         self._columns = np.arange(runs)
+        self._hints: dict[tuple[int, ...], FloatArray] = {}   # the rows of the last read, by the reads' shape
         self._t, self._rate = float(t), np.array(np.broadcast_to(rate, (runs,)), dtype=float)
 
     def __len__(self) -> int:
@@ -220,6 +224,7 @@ class BatchDelayLine:
             for rows in (self._keys, self._values, self._integral):
                 rows[:n - start] = rows[start:n]
             self._size, self._window, self._pruned = n - start, 0, True
+            self._hints.clear()
             return
         grown = 2 * self._keys.shape[0]
         self._keys, self._values, self._integral = (np.concatenate([rows, np.empty_like(rows)])[:grown]
@@ -238,14 +243,30 @@ class BatchDelayLine:
         """Per run, the row of the last sample at or before ``key`` (-1 before the first) and
         whether the read is refused (NaN)."""
         n, start, keys = self._size, self._window, self._keys
-        count = self._count(keys[start:n], key)
-        row = start - 1 + count
-        if start and not count.all():          # a read before the window: count over all rows
-            row = np.where(count == 0, self._count(keys[:n], key) - 1, row)
+        row = self._hinted(key)
+        if row is None:                            # count the samples at or before the keys
+            count = self._count(keys[start:n], key)
+            row = start - 1 + count
+            if start and not count.all():          # a read before the window: count over all rows
+                row = np.where(count == 0, self._count(keys[:n], key) - 1, row)
+            self._hints[key.shape] = row
         refused = ~(key <= keys[n - 1]) | self._broken
         if self._pruned:
             refused |= key < keys[0]
         return row, refused
+
+    def _hinted(self, key: FloatArray) -> FloatArray | None:
+        """The rows of the last read of this shape if they are still every key's (the reads of an
+        integrator's stages move by about one sample at a time), else None."""
+        row = self._hints.get(key.shape)
+        if row is None or self._size < 2:
+            return None
+        keys, runs = self._keys.ravel(), self.runs
+        row = np.minimum(row, self._size - 2)
+        at = row * runs + self._columns
+        if ((keys[at] <= key) & (key < keys[at + runs]) | self._broken).all():   # a broken run is refused
+            return row
+        return None
 
     def _around(self, row: FloatArray) -> tuple[FloatArray, ...]:
         """Per run, the keys and values of the samples ``lo`` and ``lo + 1`` around ``row`` and the
