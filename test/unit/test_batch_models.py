@@ -294,6 +294,26 @@ def test_batch_delay_line_reads_what_single_lines_read():
     assert len(batch) < 400 < len(singles[0])     # both dropped old samples; the window keeps the span
 
 
+def test_batch_delay_line_reads_that_follow_the_samples_equal_single_lines():
+    """Reads a fixed lag behind, as the engine's: the rows of the last read are reused, through
+    the buffer's compactions, and give what a count gives."""
+    rng = np.random.default_rng(17)
+    batch, singles = lines(3.0 * np.pi, rng)
+    rate = rng.uniform(100.0, 450.0, RUNS)
+    for k in range(1, 1500):
+        t = k * 1e-3
+        value = rng.normal(size=RUNS)
+        batch.advance(t, rate, value)
+        for i, line in enumerate(singles):
+            line.advance(t, rate[i], value[i])
+        for stage in (0.0, 0.5, 0.5, 1.0):                           # the RK4 stages of the next step
+            phi = batch.key_at(t + stage * 1e-3, rate) - np.pi
+            np.testing.assert_array_equal(batch.at(phi), singles_read(singles, 'at', phi))
+            stroke = np.floor((phi + np.pi) / np.pi)
+            a, b = (stroke - 2.0) * np.pi, (stroke - 1.0) * np.pi
+            np.testing.assert_array_equal(batch.mean(a, b), singles_read(singles, 'mean', a, b))
+
+
 def test_batch_delay_line_reads_before_the_window_and_the_first_sample_as_single_lines():
     rng = np.random.default_rng(8)
     batch, singles = lines(1.0, rng)
