@@ -4,6 +4,11 @@ run by run, what B single runs give.
 Expressions: for generated formulas of the language, the batch evaluation at per-run values
 equals the float evaluation run by run, NaN where it is NaN (hypothesis, against the float path
 that ``test_expression_properties`` bounds).
+
+The controller: for every algorithm, a controller configured with 3 runs (:meth:`configure_runs`)
+and stepped on per-run outputs gives, to 1e-12, what one controller per run gives: varied gains,
+references and schedules, limits, directions, initial commands, gain expressions, feedforward,
+the output stages, the three derivative sources, two channels; a fault in one run stays there.
 """
 
 from __future__ import annotations
@@ -11,9 +16,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, strategies as st
 
-from hosm_ros.control.expressions import Expression, ExpressionError
+from hosm_ros.control.controller import LAWS, Controller, law_class
+from hosm_ros.control.expressions import FUNCTIONS, Expression, ExpressionError
+from plant_sim.schema import SchemaError
 from unit.test_expression_properties import POINTS, SETTINGS, VARIABLES, good_formulas
 
 #: Runs of the batch: the hostile points of the float tests and a few ordinary ones, so that
@@ -56,7 +64,6 @@ def test_batch_expressions_with_shared_variables(text, shared):
 
 
 def test_every_function_and_operator_in_batch_form():
-    from hosm_ros.control.expressions import FUNCTIONS
     texts = [f'{name}({", ".join(["theta", "omega", "t"][:lo])})' for name, (_, lo, _) in FUNCTIONS.items()]
     texts += [f'theta {op} omega' for op in ('+', '-', '*', '/', '//', '%', '**', '<', '<=', '>', '>=', '==', '!=',
                                              'and', 'or')]
@@ -76,11 +83,6 @@ def test_a_fault_in_one_run_leaves_the_others_alone():
 
 
 # -- the controller ---------------------------------------------------------------------------
-
-import pytest   # noqa: E402
-
-from hosm_ros.control.controller import LAWS, Controller, law_class   # noqa: E402
-from plant_sim.schema import SchemaError   # noqa: E402
 
 OUTPUTS = ('theta', 'omega')
 STEPS = 300

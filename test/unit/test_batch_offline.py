@@ -7,11 +7,17 @@ what ``simulate`` gives with that run's overrides.
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import numpy as np
 import pytest
 
+from hosm_ros import scenario as scenario_mod
 from hosm_ros.cli.overrides import OverrideError
-from hosm_ros.offline import simulate
+from hosm_ros.control.controller import law_class
+from hosm_ros.offline import (batch_problem, build, load, params_dir, plant_parts, simulate, simulate_batch,
+                              with_overrides)
 
 
 def test_overrides_change_the_run_as_launch_set_does():
@@ -39,13 +45,6 @@ def test_unknown_override_is_refused_with_the_launch_message(overrides, words):
 
 
 # -- simulate_batch against simulate, scenario by scenario -----------------------------------
-
-import dataclasses   # noqa: E402 - the batch part's own imports
-import math   # noqa: E402
-
-from hosm_ros import scenario as scenario_mod   # noqa: E402
-from hosm_ros.control.controller import law_class   # noqa: E402
-from hosm_ros.offline import batch_problem, build, load, params_dir, plant_parts, simulate_batch, with_overrides   # noqa: E402
 
 #: Sim time compared (s): every scenario's start, its first set-point change or load step in most.
 SPAN = 1.5
