@@ -19,8 +19,9 @@ each channel's segments are then summed up in one row:
 - ``converged`` (a choice, stated here): the run ended normally (its duration, or a stop of
   the model such as the ABS's vehicle at rest; not a non-finite command), and on every
   channel every set-point step settled within the band (2 % of the step, as
-  :func:`~hosm_ros.bag.metrics.settling_time`) with sup |s| after convergence finite and at
-  most ``S_FRACTION`` of the largest |s| of the run. A step of size 0 (the output already at
+  :func:`~hosm_ros.bag.metrics.settling_time`) and stayed there over at least the last
+  ``SETTLED_SHARE`` of its segment, with sup |s| after convergence finite and at most
+  ``S_FRACTION`` of the largest |s| of the run. A step of size 0 (the output already at
   the set point) and a ramp have no settling and are not judged.
 
 A model with a ``distance`` state (the ABS) adds ``stopping_distance`` (the distance at the
@@ -42,6 +43,11 @@ from hosm_ros.bag.run_data import ControllerTrace, Run
 #: choice: a sliding variable still at a tenth of its peak once the output settled is not
 #: in a sliding mode; a real sliding mode is orders of magnitude below).
 S_FRACTION = 0.1
+#: Converged: a step's output stayed within the band over at least this share of its segment
+#: at the end (a choice: the tail over which the steady-state error is taken; a growing
+#: oscillation whose last few samples happen to pass through the band has a settling time
+#: there, and is not settled).
+SETTLED_SHARE = 0.1
 #: The figures of a channel, in the table's order.
 CHANNEL_FIGURES = ('converged', 'settling_time', 'rise_time', 'overshoot_percent', 'steady_state_error', 'iae',
                    'ise', 'itae', 'control_energy', 'chattering_tv_per_s', 'chattering_hf_fraction',
@@ -64,8 +70,9 @@ def channel_figures(segments: Sequence[metrics.Metrics], u: np.ndarray, dt: floa
     """One channel's figures from its segments (see the module docstring)."""
     steps = [m for m in segments if m.kind == 'set point' and m.step_size != 0]
     sup_s = _nanmax([m.sup_s_after_convergence for m in steps]) if steps else math.nan
-    settled = all(math.isfinite(m.settling_time) and math.isfinite(m.sup_s_after_convergence)
-                  and m.sup_s_after_convergence <= S_FRACTION * s_peak for m in steps)
+    settled = all(math.isfinite(m.settling_time) and m.settling_time <= (1 - SETTLED_SHARE) * (m.end - m.start)
+                  and math.isfinite(m.sup_s_after_convergence) and m.sup_s_after_convergence <= S_FRACTION * s_peak
+                  for m in steps)
     duration = len(u) * dt
     return {
         'converged': bool(ended_normally and len(u) > 0 and settled),

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hosm_ros.offline import OfflineRun
-from hosm_ros.sweep.figures_of_merit import S_FRACTION, run_figures
+from hosm_ros.sweep.figures_of_merit import S_FRACTION, SETTLED_SHARE, run_figures
 from plant_sim.closed_loop import Trajectory
 
 DT, TAU, STEPS = 0.01, 0.5, 400
@@ -60,3 +60,16 @@ def test_a_non_finite_end_or_a_short_run_is_not_converged_a_model_stop_is():
     assert stop['stopping_distance'] == pytest.approx(2 * 299 * DT)
     assert stop['stopping_time'] == pytest.approx(300 * DT)
     assert math.isnan(run_figures(decay(), ('y',), DT, LIMITS, ('y', 'distance'), STEPS)['stopping_time'])
+
+
+def test_an_oscillation_passing_through_the_band_at_the_end_is_not_converged():
+    """Settled only for the last few samples (a settling time there) is an oscillation, not a
+    settled step; settled over the last SETTLED_SHARE of the run is."""
+    t = np.arange(STEPS) * DT
+    for settled_for, converged in ((3, False), (int(1.2 * SETTLED_SHARE * STEPS), True)):
+        y = np.where(t < DT, 1.0, 0.5 * np.cos(2 * np.pi * t))   # a step of -1 that never settles...
+        y[-settled_for:] = 0.0                                   # ...but ends within the band
+        traj = Trajectory(t, y[:, None], y[:, None], -y[:, None], y[:, None] * 1e-3, ('y',), ('y',))
+        row = run_figures(OfflineRun(traj, np.zeros((STEPS, 1)), None), ('y',), DT, LIMITS, ('y',), STEPS)
+        assert math.isfinite(row['y.settling_time'])
+        assert row['converged'] is converged, settled_for
