@@ -167,7 +167,21 @@ class Batch:
     cos, acos, atan = staticmethod(np.cos), staticmethod(np.arccos), staticmethod(np.arctan)
     exp, log, floor = staticmethod(np.exp), staticmethod(np.log), staticmethod(np.floor)
     where = staticmethod(np.where)
-    vector = staticmethod(stack)
+
+    @staticmethod
+    def vector(*entries: Value) -> np.ndarray:
+        """:func:`plant_sim.arrays.stack` of ``(B,)`` rows and shared floats, written row by row
+        into one new ``(n, B)`` array (a fifth of the cost of broadcasting and stacking)."""
+        for entry in entries:
+            if entry.__class__ is np.ndarray and entry.ndim:
+                out = np.empty((len(entries), *entry.shape))
+                try:
+                    for i, value in enumerate(entries):
+                        out[i] = value
+                except ValueError:   # entries of shapes that broadcast only together
+                    return stack(*entries)
+                return out
+        return stack(*entries)
 
     @staticmethod
     def clip(x: Value, lower: Value, upper: Value) -> Value:

@@ -25,14 +25,32 @@ def rk4(rhs: RightHandSide, t: float, x: FloatArray, dt: float, substeps: int = 
     (zero-order hold) inside ``rhs``. Local error O(h^5) per sub-step, h = dt / substeps.
     """
     h = _substep(dt, substeps)
+    half, sixth = 0.5 * h, h / 6.0
     x = np.array(x, dtype=float)
+    # The stages and the weighted sum in two buffers, in place: the operations of
+    # ``x + (h / 6) (k1 + 2 k2 + 2 k3 + k4)`` in the same order (the same numbers bit for bit)
+    # without a temporary array each (a batch's (n, B) arrays make those count). ``rhs`` gets
+    # the stage buffer, overwritten for the next stage, so it must not keep or return it; its
+    # results are new arrays, as before (k1 is read after the second call).
+    stage, total = np.empty_like(x), np.empty_like(x)
     for i in range(substeps):
         ti = t + i * h
         k1 = rhs(ti, x)
-        k2 = rhs(ti + 0.5 * h, x + 0.5 * h * k1)
-        k3 = rhs(ti + 0.5 * h, x + 0.5 * h * k2)
-        k4 = rhs(ti + h, x + h * k3)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        np.multiply(half, k1, out=stage)
+        stage += x
+        k2 = rhs(ti + 0.5 * h, stage)
+        np.multiply(2.0, k2, out=total)
+        total += k1
+        np.multiply(half, k2, out=stage)
+        stage += x
+        k3 = rhs(ti + 0.5 * h, stage)
+        np.multiply(2.0, k3, out=stage)
+        total += stage
+        np.multiply(h, k3, out=stage)
+        stage += x
+        total += rhs(ti + h, stage)
+        total *= sixth
+        x += total
     return x
 
 

@@ -9,12 +9,10 @@ be ``(B,)`` arrays (:func:`plant_sim.batch.stack_params`), states ``(3, B)``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import partial
-
 import numpy as np
 
 from plant_sim.arrays import stack
-from plant_sim.batch import column, ops
+from plant_sim.batch import ops
 from plant_sim.model import FloatArray, Model
 from plant_sim.schema import Constraint, param
 
@@ -79,12 +77,25 @@ class DCMotor(Model):
         self.params = params or MotorParams()
         self._a, self._b = self.params.matrices()
         self._load = stack(0.0, -self.params.load_gain, 0.0)
-        # A x: a matrix product when every run shares A (one run: bit-identical to before), a sum
-        # over the per-run matrices when A varies over a batch
-        self._a_times = self._a.__matmul__ if self._a.ndim == 2 else partial(np.einsum, 'ijb,jb->ib', self._a)
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
-        return self._a_times(x) + column(self._b, x) * u[0] + column(self._load, x) * d[0]
+        if x.ndim == 1:   # one run: the matrix product of eq. (7.1), as before the batch form
+            return self._a @ x + self._b * u[0] + self._load * d[0]
+        # a batch: the three rows of eq. (7.1) (A has five non-zeros), in place on (B,) rows with
+        # per-run or shared constants: a third of the per-run matrix product's cost; each run
+        # equals its single run to the last bit or so (the product may sum in another order)
+        p = self.params
+        omega, current = x[1], x[2]
+        dx = np.empty(x.shape)
+        np.multiply(p.a12, omega, out=dx[0])
+        speed, amps = dx[1], dx[2]
+        np.multiply(p.a22, omega, out=speed)
+        speed += p.a23 * current
+        speed -= p.load_gain * d[0]
+        np.multiply(p.a32, omega, out=amps)
+        amps += p.a33 * current
+        amps += p.b3 * u[0]
+        return dx
 
     def h(self, x: FloatArray) -> FloatArray:
         p = self.params

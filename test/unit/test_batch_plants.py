@@ -146,7 +146,10 @@ def test_each_runs_noise_is_the_single_run_noise_of_its_seed():
         batch.step(u)
         for i, single in enumerate(singles):
             single.step(u[:, i])
-        np.testing.assert_array_equal(batch.measure(), np.stack([s.measure() for s in singles], axis=1))
+        # the same noise; the states within the last bits (the batch's rows of eq. 7.1 may sum in
+        # another order than one run's matrix product)
+        np.testing.assert_allclose(batch.measure(), np.stack([s.measure() for s in singles], axis=1),
+                                   rtol=1e-13, atol=1e-15)
     noise = batch.measure() - batch.model.h(batch.x)
     np.testing.assert_allclose(noise[:, 0], noise[:, 2], rtol=1e-9, atol=1e-12)    # the same seed 3
     assert np.all(np.abs(noise[:, 0] - noise[:, 1]) > 1e-6 * np.asarray(std))
