@@ -253,7 +253,9 @@ class AntilockBrake(Model):
             curve = self._curve(level)
             return curve.curve(lam) if is_batch(lam) else curve(lam)
         first = level[0]
-        if np.all(level == first):
+        # every run on one road, the usual batch: counted rather than np.all (2 us against 5.5 a
+        # call at B = 3 to 1000; f runs 16 times a step, so it was a tenth of a batch's cost)
+        if not np.count_nonzero(level != first):
             return self._curve(first).curve(lam)
         mu = np.empty(np.shape(lam))
         known = np.zeros(level.shape, dtype=bool)

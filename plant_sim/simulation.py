@@ -167,8 +167,10 @@ class Simulation:
             u = np.asarray(u, dtype=float)
             self.u = model.limit_input(self._per_run(u, len(model.input_names), 'u', model.input_names)
                                        if u.ndim == 1 else u)
-            if d is not None:
-                self.d = self._per_run(d, len(model.disturbance_names), 'd', model.disturbance_names)
+            if d is not None:   # a (nd, B) array held as given, as one run's (nd,) is
+                d = np.asarray(d, dtype=float)
+                self.d = d if d.shape == self.d.shape else self._per_run(
+                    d, len(model.disturbance_names), 'd', model.disturbance_names)
             self._advance()
 
     def _advance(self) -> None:
