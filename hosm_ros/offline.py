@@ -333,44 +333,64 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
     model, dt, count = sim.model, sim.settings.dt, len(scenarios)
     limits = np.array([round((duration or scn.duration) / dt) for scn in scenarios])
     total = int(limits.max())
-    record: dict[str, list[np.ndarray]] = {name: [] for name in keep}
-    times: list[float] = []
+    rows = {'x': len(model.state_names), 'y': len(model.output_names), 'u': len(model.input_names),
+            's': controller.channels, 'reference': controller.channels}
+    # each kept signal written in place, step by step (np.empty: pages of steps never reached
+    # are never touched)
+    record = {name: np.empty((total, rows[name], count)) for name in keep}
+    times = np.empty(total)
+    ends = {int(n) for n in limits}   # the steps after which some run reaches its duration
     alive = limits > 0
     steps = np.zeros(count, dtype=int)
     reasons: list[str | None] = [None] * count
     names = model.output_names
+    kept = 0
+    ended = not alive.all()   # some run has ended: its command is replaced
     with np.errstate(all='ignore'):
         for k in range(total):
             yk = sim.measure()
             step = controller.step(sim.t, yk, names)
             u = _rows(step.u, count)
-            bad = alive & ~np.all(np.isfinite(u), axis=0)
-            for j in np.flatnonzero(bad):
-                reasons[j] = f'step {sim.k}: non-finite command {u[:, j].tolist()}'
-            alive &= ~bad
-            if not alive.any():
-                break
-            times.append(sim.t)
+            finite = np.isfinite(u)
+            if not finite.all():
+                bad = alive & ~finite.all(axis=0)
+                for j in np.flatnonzero(bad):
+                    reasons[j] = f'step {sim.k}: non-finite command {u[:, j].tolist()}'
+                alive &= ~bad
+                if not alive.any():
+                    break
+                ended = True
+            if ended:
+                u[:, ~alive] = 0.0   # an ended run's command: any finite one
+            times[k] = sim.t
+            kept = k + 1
             if 'x' in record:
-                record['x'].append(sim.x.copy())
+                record['x'][k] = sim.x
             if 'y' in record:
-                record['y'].append(np.array(yk))
-            if 's' in record:
-                record['s'].append(_rows(step.s, count))
-            if 'reference' in record:
-                record['reference'].append(_rows(step.reference, count))
+                record['y'][k] = yk
+            for name in ('s', 'reference'):
+                if name in record:
+                    for i, v in enumerate(getattr(step, name)):
+                        record[name][k, i] = v
             steps += alive
-            sim.step(np.where(alive, u, 0.0), schedule.at(sim.t))   # an ended run's command: any finite one
+            sim.step(u, schedule.at(sim.t))
             if 'u' in record:
-                record['u'].append(sim.u.copy())
-            stopped = alive & np.asarray(model.stopped(sim.x), dtype=bool)
-            for j in np.flatnonzero(stopped):
-                reasons[j] = models[j].stop_reason(sim.x[:, j])
-            alive &= ~stopped & (limits > k + 1)
-            if not alive.any():
+                record['u'][k] = sim.u
+            stopped = model.stopped(sim.x)
+            if stopped is not False:
+                stopped = alive & np.asarray(stopped, dtype=bool)
+                for j in np.flatnonzero(stopped):
+                    reasons[j] = models[j].stop_reason(sim.x[:, j])
+                if stopped.any():
+                    alive &= ~stopped
+                    ended = True
+            if k + 1 in ends:
+                alive &= limits > k + 1
+                ended = True
+            if ended and not alive.any():
                 break
-    kept = {name: _ended(np.array(record[name]), steps) if name in record else None for name in BATCH_SIGNALS}
-    return BatchRun(np.array(times), kept['x'], kept['y'], kept['u'], kept['s'], kept['reference'], steps,
+    out = {name: _ended(record[name][:kept], steps) if name in record else None for name in BATCH_SIGNALS}
+    return BatchRun(times[:kept].copy(), out['x'], out['y'], out['u'], out['s'], out['reference'], steps,
                     tuple(reasons), tuple(model.output_names), tuple(model.state_names))
 
 

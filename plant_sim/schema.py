@@ -58,7 +58,8 @@ class ParamSpec:
 
     def check(self, value: Any) -> str | None:
         """Return why ``value`` is refused, or None when it is acceptable."""
-        if self.per_channel and (isinstance(value, (str, bytes, bool)) or not isinstance(value, Sequence)):
+        if self.per_channel and value.__class__ is not tuple and (isinstance(value, (str, bytes, bool))
+                                                                 or not isinstance(value, Sequence)):
             return f'{self.name} must be a number or a list of numbers (one per channel), not {value!r}'
         if self.kind in ('double', 'integer'):
             return self._check_number(value)
@@ -71,7 +72,7 @@ class ParamSpec:
                 return f'{self.name} must be one of {", ".join(self.choices)}, not {value!r}'
             return None
         if self.kind == 'double_array':
-            if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+            if value.__class__ is not tuple and (isinstance(value, (str, bytes)) or not isinstance(value, Sequence)):
                 return f'{self.name} must be a list of numbers'
             for item in value:
                 reason = self._check_number(item)
@@ -84,9 +85,9 @@ class ParamSpec:
         return f'{self.name} has unknown kind {self.kind}'
 
     def _check_number(self, value: Any) -> str | None:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if value.__class__ is not float and (isinstance(value, bool) or not isinstance(value, (int, float))):
             return f'{self.name} must be a number, not {value!r}'
-        if self.kind == 'integer' and not isinstance(value, int):
+        if self.kind == 'integer' and value.__class__ is not int and not isinstance(value, int):
             return f'{self.name} must be an integer, not {value!r}'
         if not math.isfinite(value):
             return f'{self.name} must be finite, not {value}'
@@ -115,6 +116,8 @@ class Constraint(NamedTuple):
 def _number(value: Any) -> Any:
     """An int as a float, and a number written as text (``'1e-05'``, ``'inf'``) as its float:
     YAML 1.1 reads ``1e-05`` as a string, so ``ros2 param load`` sends such a value as one."""
+    if value.__class__ is float:   # the common case first (a batch checks every run's values)
+        return value
     if isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if isinstance(value, str):
@@ -128,6 +131,8 @@ def _number(value: Any) -> Any:
 def _numbers(value: Any) -> Any:
     """A list of numbers as a tuple of floats; a list written as text (``'[1e-05, 0.5]'``, as
     ``ros2 param load`` sends a list with such a number) read item by item."""
+    if value.__class__ is tuple and all(v.__class__ is float for v in value):
+        return value   # already the schema value (a batch checks every run's values)
     if isinstance(value, str):
         text = value.strip()
         if not (text.startswith('[') and text.endswith(']')):
@@ -200,6 +205,11 @@ def _format(value: Any) -> str:
     return f'{value:g}' if isinstance(value, float) else str(value)
 
 
+#: What :meth:`Schema.from_dataclass` read of each (class, bound): its frozen specs and its
+#: constraints (``hosm sweep`` builds the same schemas for every run of a batch).
+_FROM_DATACLASS: dict[tuple[type, float | None], tuple[tuple[ParamSpec, ...], tuple[Constraint, ...]]] = {}
+
+
 class Schema:
     """An ordered set of :class:`ParamSpec` plus constraints, built from a dataclass."""
 
@@ -215,6 +225,16 @@ class Schema:
         ``+bound`` there, so that no value of it is absurd (a gain of 1e308); the range is in
         the spec and so in the parameter descriptor.
         """
+        key = (klass, bound)
+        cached = _FROM_DATACLASS.get(key)
+        if cached is None:
+            cached = _FROM_DATACLASS[key] = cls._specs_of(klass, bound)
+        return cls(*cached)
+
+    @staticmethod
+    def _specs_of(klass: type, bound: float | None) -> tuple[tuple[ParamSpec, ...], tuple[Constraint, ...]]:
+        """The specs and constraints :meth:`from_dataclass` builds a schema of (read once per
+        class: they are frozen, and each schema gets its own dict of them)."""
         specs = []
         for fld in dataclasses.fields(klass):
             meta = fld.metadata.get('hosm')
@@ -231,7 +251,7 @@ class Schema:
                 meta = _bounded(meta, bound, kind == 'integer')
             specs.append(ParamSpec(name=fld.name, kind=kind, default=default, **meta))
         constraints: Sequence[Constraint] = getattr(klass, 'CONSTRAINTS', ())
-        return cls(specs, constraints)
+        return tuple(specs), tuple(constraints)
 
     def __contains__(self, name: str) -> bool:
         return name in self.specs

@@ -232,6 +232,12 @@ def _faulty(*values: Any) -> Any:
     return ~ok
 
 
+def _checked(klass: type, schema: Schema, values: Mapping[str, Any]) -> Any:
+    """``klass`` of ``schema``'s entries of ``values``, which :meth:`Controller.check` has
+    coerced and validated already (``schema.build`` would check each run's values again)."""
+    return klass(**{name: values[name] for name in schema.specs})
+
+
 def _own(value: Any) -> Any:
     """``value`` as a state of its own: a copy of a per-run array (states are updated in place)."""
     return np.array(value) if is_batch(value) else value
@@ -284,14 +290,22 @@ def controller_schema(algorithm: str) -> Schema:
     by :meth:`Controller.check`, not here.
     """
     law = law_class(algorithm)
-    parts = [Schema([_per_channel(s) for s in law.schema]), TRACKING_SCHEMA, OUTPUT_SCHEMA, DIFFERENTIATOR_SCHEMA]
-    names = [set(p.specs) for p in parts]
-    clash = {n for i, a in enumerate(names) for b in names[i + 1:] for n in a & b}
-    if clash:
-        msg = f'law {algorithm} reuses controller parameter names {sorted(clash)}'
-        raise SchemaError(msg)
-    return Schema([spec for p in parts for spec in p],
-                  [c for p in parts[1:] for c in p.constraints])
+    cached = _CONTROLLER_SCHEMAS.get(law)
+    if cached is None:
+        parts = [Schema([_per_channel(s) for s in law.schema]), TRACKING_SCHEMA, OUTPUT_SCHEMA, DIFFERENTIATOR_SCHEMA]
+        names = [set(p.specs) for p in parts]
+        clash = {n for i, a in enumerate(names) for b in names[i + 1:] for n in a & b}
+        if clash:
+            msg = f'law {algorithm} reuses controller parameter names {sorted(clash)}'
+            raise SchemaError(msg)
+        cached = _CONTROLLER_SCHEMAS[law] = (tuple(spec for p in parts for spec in p),
+                                             tuple(c for p in parts[1:] for c in p.constraints))
+    return Schema(*cached)
+
+
+#: The specs and constraints of :func:`controller_schema` per law class (frozen; each call gets a
+#: schema of its own): a batch's checks and every run's overrides ask for the same schema.
+_CONTROLLER_SCHEMAS: dict[type, tuple[tuple[ParamSpec, ...], tuple[Constraint, ...]]] = {}
 
 
 #: The laws' symbol for the unit of the control input, as a word of a unit (``u``, ``u/s``).
@@ -541,10 +555,11 @@ class Controller:
             # the per-channel numbers stepping uses (directions, limits, starts) are set per
             # channel below, so a run may give one value where another gives one per channel
             per_channel = {'control_direction': (1.0,), 'u_min': (), 'u_max': (), 'initial_command': ()}
-            tracking = stack_params([TRACKING_SCHEMA.build(Tracking, {**v, **per_channel}) for v in full])
-            output = stack_params([OUTPUT_SCHEMA.build(OutputStage, {**v, **per_channel}) for v in full])
-            gains = [stack_params([self._law_type.schema.build(self._law_type.Gains, self._law_values(v, i))
-                                   for v in full]) for i in range(len(full[0]['tracked_outputs']))]
+            tracking = stack_params([_checked(Tracking, TRACKING_SCHEMA, {**v, **per_channel}) for v in full])
+            output = stack_params([_checked(OutputStage, OUTPUT_SCHEMA, {**v, **per_channel}) for v in full])
+            law = self._law_type
+            gains = [stack_params([_checked(law.Gains, law.schema, self._law_values(v, i)) for v in full])
+                     for i in range(len(full[0]['tracked_outputs']))]
         except ModelError as exc:
             raise SchemaError(str(exc)) from None
         self.setpoint_problems = None   # run 0's values are checked above
@@ -561,6 +576,7 @@ class Controller:
             ch.upper = _per_run([_broadcast(v['u_max'], n)[i] if v['u_max'] else COMMAND_BOUND for v in full])
             ch.start = _per_run([_broadcast(v['initial_command'], n)[i] for v in full]) if ch.start is not None \
                 else None
+        self._t_f_on = bool(np.all(output.equivalent_control_time > 0))   # the same in every run
         self.runs = len(runs)
 
     def advisories(self) -> list[str]:
@@ -616,14 +632,12 @@ class Controller:
         if tuple(output_names) != self._names:
             self._bind(output_names)
         refs = self._tracking.reference_at(t)
-        t_f = self._output.equivalent_control_time
         if self.runs is None:
-            return self._step(t, y, output_names, refs, False, t_f > 0)
+            return self._step(t, y, output_names, refs, self._output.equivalent_control_time > 0)
         with np.errstate(all='ignore'):
-            return self._step(t, y, output_names, refs, True, bool(np.all(t_f > 0)))   # the same in every run
+            return self._step_batch(t, y, output_names, refs)
 
-    def _step(self, t: float, y: Any, output_names: Sequence[str], refs: Any, batch: bool,
-              t_f_on: bool) -> ControlStep:
+    def _step(self, t: float, y: Any, output_names: Sequence[str], refs: Any, t_f_on: bool) -> ControlStep:
         dt, dynamic = self._dt, self._output.form == 'dynamic'
         k_aw, t_f = self._output.anti_windup_gain, self._output.equivalent_control_time
         us, ss, es = [], [], []
@@ -635,38 +649,73 @@ class Controller:
             s = ch.surface.value(y, output_names, t, r)
             ss.append(s)
             es.append(e)
-            fault = False   # per run in a batch: its command is NaN, its states are not used
             if ch.gain_rules:
                 self._update_gains(ch, [*env, s])
-                fault = _faulty(*ch.gain_values.values())
-                if fault is True and not batch:
+                if _faulty(*ch.gain_values.values()):
                     us.append(math.nan)
                     continue
             ff = ch.feedforward(env) if ch.feedforward is not None else 0.0
-            if batch:
-                fault = fault | _faulty(s, ff)
-            elif not (math.isfinite(s) and math.isfinite(ff)):
+            if not (math.isfinite(s) and math.isfinite(ff)):
                 us.append(math.nan)  # the law's state is left untouched
                 continue
             ds = self._derivative(ch, env, s)
             ch.ds = ds
             v = ch.law.step(ch.direction * s, ch.direction * ds)
-            core = ch.integrator if dynamic else v + ch.u_hat
-            wanted = core + ff
-            if batch:
-                fault = fault | _faulty(wanted)
-                u = np.minimum(ch.upper, np.maximum(ch.lower, wanted))
-            elif not math.isfinite(wanted):
+            wanted = (ch.integrator if dynamic else v + ch.u_hat) + ff
+            if not math.isfinite(wanted):
                 us.append(math.nan)   # e.g. a law state overflowed: no command, never inf
                 continue
-            else:
-                u = min(ch.upper, max(ch.lower, wanted))
+            u = min(ch.upper, max(ch.lower, wanted))
             if dynamic:
                 ch.integrator += dt * (v - k_aw * (wanted - u))
             elif t_f_on:
                 ch.u_hat += dt * (u - ch.u_hat) / t_f
-            us.append(np.where(fault, math.nan, u) if batch else u)
-        return ControlStep(tuple(us), tuple(ss), tuple(refs) if batch else refs, tuple(es))
+            us.append(u)
+        return ControlStep(tuple(us), tuple(ss), refs, tuple(es))
+
+    def _step_batch(self, t: float, y: Any, output_names: Sequence[str], refs: Any) -> ControlStep:
+        """:meth:`_step` for a batch (under ``numpy.errstate(all='ignore')``): each channel's
+        ``(B,)`` operations only, every choice that is the same at every step made at
+        :meth:`configure_runs` (a run's fault is a mask: its command NaN, its states unused)."""
+        dt, dynamic, t_f_on = self._dt, self._output.form == 'dynamic', self._t_f_on
+        k_aw, t_f = self._output.anti_windup_gain, self._output.equivalent_control_time
+        us, ss, es = [], [], []
+        if self._channels and hasattr(self._channels[0].law, 'observe'):
+            self._channels[0].law.observe(t, y, output_names)   # a MIMO law reads the whole measurement
+        rows = list(y)
+        for ch, r in zip(self._channels, refs):
+            e = ch.surface.error(y, r)
+            env = [*rows, t, r, e]
+            s = ch.surface.batch_value(env)
+            ss.append(s)
+            es.append(e)
+            ok = np.isfinite(s)
+            if ch.gain_rules:
+                self._update_gains(ch, [*env, s])
+                ok &= np.logical_not(_faulty(*ch.gain_values.values()))   # a bool where every gain is shared
+            ff = 0.0
+            if ch.feedforward is not None:
+                ff = ch.feedforward.batch(env, quiet=True)
+                ok &= np.isfinite(ff)
+            ds = self._derivative(ch, env, s)
+            ch.ds = ds
+            direction = ch.direction
+            if direction.__class__ is float and direction == 1.0:
+                v = ch.law.step(s, ds)   # 1.0 * s is s
+            else:
+                v = ch.law.step(direction * s, direction * ds)
+            wanted = ch.integrator if dynamic else v + ch.u_hat if t_f_on else v   # u_hat is 0 without T_f
+            if ch.feedforward is not None:
+                wanted = wanted + ff
+            ok &= np.isfinite(wanted)
+            u = np.maximum(ch.lower, wanted)
+            u = np.minimum(ch.upper, u, out=u) if u.__class__ is np.ndarray else np.minimum(ch.upper, u)
+            if dynamic:
+                ch.integrator = ch.integrator + dt * (v - k_aw * (wanted - u))
+            elif t_f_on:
+                ch.u_hat = ch.u_hat + dt * (u - ch.u_hat) / t_f
+            us.append(np.where(ok, u, math.nan))
+        return ControlStep(tuple(us), tuple(ss), tuple(refs), tuple(es))
 
     def takeover(self, u_now: Sequence[float], t: float, y: Sequence[float], output_names: Sequence[str]) -> None:
         """Initialise every channel so that its next command at ``(t, y)`` equals ``u_now``."""

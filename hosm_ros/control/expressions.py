@@ -251,6 +251,10 @@ _BATCH_BINARY = {ast.Add: _batch_arithmetic(np.add), ast.Sub: _batch_arithmetic(
                  ast.Mult: _batch_arithmetic(np.multiply), ast.Div: _batch_divide(np.true_divide),
                  ast.FloorDiv: _batch_divide(np.floor_divide), ast.Mod: _batch_divide(np.remainder),
                  ast.Pow: _ufunc(np.power)}
+#: The operations and functions of :data:`_BATCH_BINARY` and :data:`BATCH_FUNCTIONS` that never
+#: fail (their error mask is None), which an expression's plain batch form is made of.
+_PLAIN_BINARY = {ast.Add: np.add, ast.Sub: np.subtract, ast.Mult: np.multiply}
+_PLAIN_FUNCTIONS = ('abs', 'min', 'max', 'sign')
 _BATCH_UNARY = {ast.UAdd: lambda x: x, ast.USub: np.negative, ast.Not: lambda x: np.asarray(x == 0, dtype=float)}
 
 
@@ -280,6 +284,7 @@ class Expression:
         self._limit(tree.body)
         self._tree = tree
         self._batch_root: BatchNode | None = None   # compiled at the first batch evaluation
+        self._batch_plain: Callable[[Sequence[Any]], Any] | None = None   # and this, when error-free
         self._root = self._compile(tree.body, 0)
         self.constant = not self.used
         self._check_constants(tree.body)
@@ -297,19 +302,39 @@ class Expression:
         except (ArithmeticError, ValueError, TypeError):
             return math.nan
 
-    def batch(self, values: Sequence[Any]) -> np.ndarray:
+    def batch(self, values: Sequence[Any], quiet: bool = False) -> np.ndarray:
         """The values for a batch of runs: each of ``values`` a float (every run) or an array
         of shape ``(B,)``; entry ``j`` of the result is what the float evaluation gives at
-        run ``j``'s values (NaN where it fails)."""
-        if self._batch_root is None:
-            self._batch_root = self._compile_batch(self._tree.body)
-        size = max((np.shape(v)[-1] for v in values if np.ndim(v) > 0), default=1)
-        env = [np.asarray(v, dtype=float) for v in values]
+        run ``j``'s values (NaN where it fails). ``quiet``: the caller already evaluates under
+        ``numpy.errstate(all='ignore')`` (the controller's batch step), so no context here."""
+        if quiet:
+            return self._batch(values)
         with np.errstate(all='ignore'):
+            return self._batch(values)
+
+    def _batch(self, values: Sequence[Any]) -> np.ndarray:
+        """:meth:`batch` under the caller's ``numpy.errstate``. An expression whose every term
+        is free of errors (``5*e + omega``: sums, products, negations, ``abs``, ``min``, ``max``,
+        ``sign`` of variables and numbers) is evaluated by its plain form, the same ufuncs
+        without the error masks; the result is a new array unless the expression made one."""
+        if self._batch_root is None:
+            self._batch_plain = self._compile_plain(self._tree.body)
+            self._batch_root = self._compile_batch(self._tree.body)
+        env = [v if v.__class__ is np.ndarray and v.dtype == np.float64 else np.asarray(v, dtype=float)
+               for v in values]
+        size = 1
+        for v in env:
+            if v.ndim and v.shape[-1] > size:
+                size = v.shape[-1]
+        if self._batch_plain is not None:
+            value, error = self._batch_plain(env), None
+        else:
             value, error = self._batch_root(env)
+        if not (value.__class__ is np.ndarray and value.shape == (size,) and value.dtype == np.float64
+                and not any(value is v for v in env)):
             value = np.array(np.broadcast_to(value, (size,)), dtype=float)
-            if error is not None:
-                value[np.broadcast_to(np.asarray(error, dtype=bool), (size,))] = math.nan
+        if error is not None:
+            value[np.broadcast_to(np.asarray(error, dtype=bool), (size,))] = math.nan
         return value
 
     def _parse(self, text: str) -> ast.Expression:
@@ -443,6 +468,38 @@ class Expression:
             return lambda env: fn(*(a(env) for a in args))
         raise self._fail(node, f'{type(node).__name__} is not allowed in an expression')
 
+    def _compile_plain(self, node: ast.AST) -> Callable[[Sequence[Any]], Any] | None:
+        """The batch form of a tree none of whose terms can fail (see :meth:`_batch`):
+        ``env -> values`` by the same ufuncs as :meth:`_compile_batch`'s; None for any other."""
+        if isinstance(node, (ast.Constant, ast.Name)):
+            term = self._compile_batch(node)
+            if isinstance(node, ast.Name) and node.id in self._index:
+                i = self._index[node.id]
+                return lambda env: env[i]
+            value = term(())[0]
+            return lambda env: value
+        if isinstance(node, ast.BinOp) and type(node.op) in _PLAIN_BINARY:
+            op, a, b = _PLAIN_BINARY[type(node.op)], self._compile_plain(node.left), self._compile_plain(node.right)
+            if a is None or b is None:
+                return None
+            return lambda env: op(a(env), b(env))
+        if isinstance(node, ast.UnaryOp) and type(node.op) in (ast.UAdd, ast.USub):
+            operand = self._compile_plain(node.operand)
+            if operand is None:
+                return None
+            uop = _BATCH_UNARY[type(node.op)]
+            return lambda env: uop(operand(env))
+        if isinstance(node, ast.Call) and node.func.id in _PLAIN_FUNCTIONS:
+            fn = BATCH_FUNCTIONS[node.func.id]
+            args = [self._compile_plain(n) for n in node.args]
+            if any(a is None for a in args):
+                return None
+            if len(args) == 1:
+                (a,) = args
+                return lambda env: fn(a(env))[0]
+            return lambda env: fn(*(a(env) for a in args))[0]
+        return None
+
     def _compile_batch(self, node: ast.AST) -> BatchNode:  # noqa: C901 - one case per node type
         """The batch form of a tree :meth:`_compile` accepted: ``env -> (values, errors)``."""
         if isinstance(node, ast.Constant):
@@ -554,10 +611,34 @@ def check(texts: Sequence[str], variables: Sequence[str] | None = None) -> list[
     With ``variables=None`` any name is accepted (the names are checked later, against the
     plant's outputs); syntax, node types and functions are checked either way.
     """
+    names = None if variables is None else tuple(variables)
     reasons = []
     for text in texts:
+        key = (text, names)
         try:
-            Expression(text, sorted(free_names(text)) if variables is None else variables)
-        except ExpressionError as exc:
-            reasons.append(str(exc))
+            reason = _CHECKED.get(key, False)
+        except TypeError:   # not a text: refused by Expression
+            key, reason = None, False
+        if reason is False:
+            reason = _check_one(text, names)
+            if reason is None and key is not None and len(_CHECKED) < _CHECKED_SIZE:
+                _CHECKED[key] = reason
+        if reason is not None:
+            reasons.append(reason)
     return reasons
+
+
+#: The (text, variables) pairs :func:`check` accepted, so that the runs of a batch, which give
+#: the same expressions, parse each once; refusals are not kept (the evaluation budget depends on
+#: the machine's load); at most _CHECKED_SIZE entries (a choice: far more than the expressions of
+#: any sweep).
+_CHECKED: dict[tuple[Any, tuple[str, ...] | None], None] = {}
+_CHECKED_SIZE = 4096
+
+
+def _check_one(text: Any, variables: tuple[str, ...] | None) -> str | None:
+    try:
+        Expression(text, sorted(free_names(text)) if variables is None else variables)
+    except ExpressionError as exc:
+        return str(exc)
+    return None

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -75,3 +76,8 @@ class Surface:
         e = self.error(y, reference)
         env = [*y, t, reference, e]
         return self._compiled.batch(env) if e.__class__ is np.ndarray else self._compiled(env)
+
+    def batch_value(self, env: Sequence[Any]) -> np.ndarray:
+        """``s`` per run at ``env = [*y, t, r, e]`` of a batch (bound, under the caller's
+        ``numpy.errstate(all='ignore')``): the controller's batch step builds ``env`` once."""
+        return self._compiled.batch(env, quiet=True)

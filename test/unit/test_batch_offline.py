@@ -48,6 +48,17 @@ def test_unknown_override_is_refused_with_the_launch_message(overrides, words):
 
 #: Sim time compared (s): every scenario's start, its first set-point change or load step in most.
 SPAN = 1.5
+#: Shorter spans (s) for the scenarios whose runs cost the most to compute (at 10 kHz: the ABS
+#: and the drift examples; the IC engines and the MVEM, whose steps are the slowest; the PID's
+#: motor runs), so that the file takes about a minute of one core: each still compares a few
+#: hundred steps of every signal from the start. A choice: the models' batch tests
+#: (test_batch_models, test_batch_plants) step these plants against single runs on their own.
+SPANS = {'abs_road_change': 0.08, 'abs_stop': 0.08, 'drift_khan': 0.1, 'drift_super_twisting': 0.1,
+         'ic_engine_speed_steps': 0.2, 'ic_engine_st_load': 0.2, 'ic_engine_st_sufficient': 0.2,
+         'ic_engine_st_sufficient_delayed': 0.2, 'ic_engine_st_tuned': 0.2, 'ic_engine_st_tuned_delayed': 0.2,
+         'mvem_dsm_load_noise': 0.2, 'mvem_dsm_tracking': 0.2, 'motor_position_pid': 0.5,
+         #: the long run: Khan's law on the motor (the sweep's scenario) through its 2 s set-point step
+         'motor_position': 2.5}
 TOLERANCE = 1e-9
 SCENARIOS = sorted(p.stem for p in (params_dir() / 'scenarios').glob('*.yaml'))
 SINGLE = [name for name in SCENARIOS if batch_problem(load(name)) is None]
@@ -83,14 +94,19 @@ def _close(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(np.all(both_nan | (np.abs(a - b) <= TOLERANCE * (1.0 + np.abs(a)))))
 
 
+def test_every_short_span_names_a_single_controller_scenario():
+    assert set(SPANS) <= set(SINGLE)
+
+
 @pytest.mark.parametrize('name', SINGLE)
 def test_batch_equals_single_runs(name):
     runs = _runs_to_compare(name)
     assert len(runs) == 3, runs   # a gain and a plant parameter varied
-    batch = simulate_batch(name, runs, duration=SPAN)
+    span = SPANS.get(name, SPAN)
+    batch = simulate_batch(name, runs, duration=span)
     assert batch.runs == 3 and batch.x.shape[2] == 3
     for j, overrides in enumerate(runs):
-        single = simulate(name, duration=SPAN, overrides=overrides)
+        single = simulate(name, duration=span, overrides=overrides)
         run = batch.run(j)
         assert (len(run.t), run.stop_reason) == (len(single.t), single.stop_reason), (j, overrides)
         assert np.array_equal(run.t, single.t)
