@@ -205,6 +205,8 @@ class Simulation:
         return y
 
     def _measure_batch(self, y: FloatArray, std: Sequence[float] | FloatArray) -> FloatArray:
+        if std.__class__ is tuple and not std:   # no noise (the default): no array made each step
+            return y
         std = np.asarray(std, dtype=float)
         if not std.size:
             return y
