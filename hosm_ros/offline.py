@@ -348,8 +348,8 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
     ended = not alive.all()   # some run has ended: its command is replaced
     with np.errstate(all='ignore'):
         for k in range(total):
-            yk = sim.measure()
-            step = controller.step(sim.t, yk, names)
+            yk, t = sim.measure(), sim.t
+            step = controller.step(t, yk, names)
             u = _rows(step.u, count)
             finite = np.isfinite(u)
             if not finite.all():
@@ -362,7 +362,7 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
                 ended = True
             if ended:
                 u[:, ~alive] = 0.0   # an ended run's command: any finite one
-            times[k] = sim.t
+            times[k] = t
             kept = k + 1
             if 'x' in record:
                 record['x'][k] = sim.x
@@ -373,17 +373,16 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
                     for i, v in enumerate(getattr(step, name)):
                         record[name][k, i] = v
             steps += alive
-            sim.step(u, schedule.at(sim.t))
+            sim.step(u, schedule.at(t))
             if 'u' in record:
                 record['u'][k] = sim.u
             stopped = model.stopped(sim.x)
-            if stopped is not False:
+            if stopped is not False and (stopped is True or stopped.any()):   # a bool, or one per run
                 stopped = alive & np.asarray(stopped, dtype=bool)
                 for j in np.flatnonzero(stopped):
                     reasons[j] = models[j].stop_reason(sim.x[:, j])
-                if stopped.any():
-                    alive &= ~stopped
-                    ended = True
+                alive &= ~stopped
+                ended = True
             if k + 1 in ends:
                 alive &= limits > k + 1
                 ended = True

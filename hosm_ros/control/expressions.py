@@ -322,19 +322,17 @@ class Expression:
             self._batch_root = self._compile_batch(self._tree.body)
         env = [v if v.__class__ is np.ndarray and v.dtype == np.float64 else np.asarray(v, dtype=float)
                for v in values]
-        size = 1
-        for v in env:
-            if v.ndim and v.shape[-1] > size:
-                size = v.shape[-1]
         if self._batch_plain is not None:
             value, error = self._batch_plain(env), None
         else:
             value, error = self._batch_root(env)
-        if not (value.__class__ is np.ndarray and value.shape == (size,) and value.dtype == np.float64
+        # values are floats or (B,): a new float array of one dimension is the result as it is
+        if not (value.__class__ is np.ndarray and value.ndim == 1 and value.dtype == np.float64
                 and not any(value is v for v in env)):
+            size = max((v.shape[-1] for v in env if v.ndim), default=1)
             value = np.array(np.broadcast_to(value, (size,)), dtype=float)
         if error is not None:
-            value[np.broadcast_to(np.asarray(error, dtype=bool), (size,))] = math.nan
+            value[np.broadcast_to(np.asarray(error, dtype=bool), value.shape)] = math.nan
         return value
 
     def _parse(self, text: str) -> ast.Expression:
