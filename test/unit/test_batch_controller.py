@@ -75,6 +75,23 @@ def test_every_function_and_operator_in_batch_form():
         _batch_equals_floats(text, frozenset({1}))
 
 
+@pytest.mark.parametrize('text', ['omega', '+omega', '5*e + omega', '-theta * 2 - abs(omega)',
+                                  'min(theta, omega) + sign(t) * max(omega, 1)', '3', 'pi * t', 'omega / theta'])
+def test_batch_results_are_new_arrays_equal_to_the_floats(text):
+    """Error-free expressions (sums, products, abs, min, max, sign) skip the error masks: still
+    run by run the float value (NaN and infinities of RUNS included), a new array of every run
+    whatever the expression (never one of its inputs), the same with the caller's errstate."""
+    expr = Expression(text, ['theta', 'omega', 't', 'e'])
+    theta, omega = RUNS[:, 0].copy(), RUNS[:, 1].copy()
+    values = [theta, omega, 0.25, theta - 1.0]
+    got = expr.batch(values)
+    assert got.shape == (len(RUNS),)
+    assert not any(np.shares_memory(got, v) for v in values if isinstance(v, np.ndarray))
+    assert _same(got, [expr([float(a), float(b), 0.25, float(a - 1.0)]) for a, b in zip(theta, omega)])
+    with np.errstate(all='ignore'):
+        assert _same(expr.batch(values, quiet=True), list(got))
+
+
 def test_a_fault_in_one_run_leaves_the_others_alone():
     expr = Expression('1/theta + sqrt(omega)', ['theta', 'omega'])
     batch = expr([np.array([0.0, 2.0, 4.0]), np.array([1.0, -1.0, 9.0])])
