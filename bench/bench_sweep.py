@@ -22,8 +22,9 @@ the scenario's 1 kHz).
    when both differences are at RK4's level (the plant's h |lambda_max| = 0.014).
 2. **1,000 runs.** The same loop with the plant's five identified constants drawn uniformly
    within +-10 % of eq. 7.1 (a spread chosen to stay near the thesis's identification; seeded,
-   so every bench run draws the same), through ``hosm_ros.offline.simulate_batch`` (one
-   process), and, as the baseline of issue 14's table, one ``simulate`` per draw on 2
+   so every bench run draws the same), as ``hosm sweep`` runs them: in chunks of
+   ``hosm_ros.sweep.runner.CHUNK`` runs (one ``simulate_batch`` each, figures of merit
+   included) on 2 local processes; and, as the baseline of issue 14's table, one ``simulate`` per draw on 2
    processes, measured over ``--baseline-runs`` draws and scaled to 1,000.
 
 Every figure is measured in the same run and printed with the load average (the machine's
@@ -41,6 +42,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from hosm_ros import offline
+from hosm_ros.sweep import runner
 from plant_sim.motor import DCMotor, MotorParams
 
 SCENARIO = 'motor_position'
@@ -183,11 +185,14 @@ def main(argv: list[str] | None = None) -> int:
 
     runs = draws()
     print(f'\n{RUNS} runs, {", ".join(VARIED)} within +-{SPREAD:.0%} of eq. 7.1; load average {load_average()}')
+    work = [runner.Chunk(SCENARIO, None, RATE, tuple((i, at_rate(r)) for i, r in enumerate(part, j)))
+            for j in range(0, RUNS, runner.CHUNK) for part in [runs[j:j + runner.CHUNK]]]
     start = time.perf_counter()
-    batch = offline.simulate_batch(SCENARIO, [at_rate(r) for r in runs], duration=DURATION)
+    rows = runner.run_local(work, workers=2)
     batch_time = time.perf_counter() - start
-    done = int(np.sum(np.asarray(batch.steps) >= round(DURATION / DT)))
-    print(f'{"simulate_batch, one process":<44}{batch_time:>9.2f} s  ({done}/{RUNS} ran the whole 5 s; '
+    done = sum(row['end_reason'] == 'duration' for row in rows)
+    print(f'{"hosm sweep (batches of " + str(runner.CHUNK) + ", 2 processes)":<44}{batch_time:>9.2f} s  '
+          f'({done}/{RUNS} ran the whole 5 s, {sum(row["converged"] for row in rows)} converged; '
           f'issue 14 asks < 10 s)')
     n = max(2, args.baseline_runs)
     start = time.perf_counter()

@@ -234,15 +234,16 @@ class BatchRun:
         return len(self.steps)
 
     def run(self, i: int) -> OfflineRun:
-        """Run ``i`` as :func:`simulate` gives it (needs every signal kept)."""
-        missing = [name for name in BATCH_SIGNALS if getattr(self, name) is None]
-        if missing:
-            msg = f'run({i}) needs every signal of the batch; it was run without {", ".join(missing)}'
-            raise ValueError(msg)
+        """Run ``i`` as :func:`simulate` gives it; a signal the batch did not keep is an empty
+        ``(steps, 0)`` array in it."""
         k = int(self.steps[i])
-        traj = Trajectory(self.t[:k], self.x[:k, :, i], self.y[:k, :, i], self.u[:k, :, i], self.s[:k, :, i],
-                          self.output_names, self.state_names)
-        return OfflineRun(traj, self.reference[:k, :, i], self.stop_reason[i])
+
+        def kept(name: str) -> np.ndarray:
+            rows = getattr(self, name)
+            return np.empty((k, 0)) if rows is None else rows[:k, :, i]
+
+        traj = Trajectory(self.t[:k], kept('x'), kept('y'), kept('u'), kept('s'), self.output_names, self.state_names)
+        return OfflineRun(traj, kept('reference'), self.stop_reason[i])
 
 
 def batch_problem(scn: scenario_mod.Scenario) -> str | None:

@@ -71,7 +71,7 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
     p.add_argument('--scheduler', metavar='ADDRESS', help='run the chunks on an existing Dask cluster, '
                    'e.g. tcp://HOST:8786 (default: local processes)')
     p.add_argument('--workers', type=int, metavar='N', help='local worker processes (default: the cores)')
-    p.add_argument('--chunk', type=int, metavar='N', help='runs per chunk (one batch; default 64)')
+    p.add_argument('--chunk', type=int, metavar='N', help='runs per chunk (one batch; default 500)')
     p.set_defaults(func=main)
 
 

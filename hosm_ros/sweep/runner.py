@@ -27,9 +27,14 @@ from typing import Any
 from hosm_ros import offline
 from hosm_ros.sweep import figures_of_merit, spec
 
-#: Runs per chunk by default (a choice: a batch of 64 runs is wide enough for numpy's
-#: arithmetic to cost little per run, and 1000 runs still make 16 chunks to share out).
-CHUNK = 64
+#: Runs per chunk by default (a choice: a batch step costs about the same from 64 to 500 runs,
+#: numpy's fixed cost per operation, so a motor_position run-step at 10 kHz costs 4.2 us in a
+#: batch of 64, 0.94 us in one of 250 and 0.53 us in one of 500, measured here in one command;
+#: 500 makes 1000 runs one chunk per core of a 2-core machine, and a chunk's kept signals at
+#: 50,000 steps about 1.4 GB).
+CHUNK = 500
+#: The signals the figures of merit read (and the states, for a model's stopping distance).
+SIGNALS = ('y', 'u', 's', 'reference')
 
 Row = dict[str, Any]
 
@@ -51,12 +56,12 @@ class Chunk:
         return len(pickle.dumps(self)), len(pickle.dumps(list(rows or [])))
 
 
-def _simulated(chunk: Chunk) -> Iterator[tuple[int, spec.Overrides, Any]]:
-    """Each run of ``chunk`` as (index, overrides, OfflineRun)."""
+def _simulated(chunk: Chunk, signals: tuple[str, ...]) -> Iterator[tuple[int, spec.Overrides, Any]]:
+    """Each run of ``chunk`` as (index, overrides, OfflineRun), a batch keeping ``signals``."""
     params = None if chunk.params is None else Path(chunk.params)
     overrides = [ov for _, ov in chunk.runs]
-    if chunk.batched and hasattr(offline, 'simulate_batch'):
-        batch = offline.simulate_batch(chunk.scenario, overrides, params=params)
+    if chunk.batched:
+        batch = offline.simulate_batch(chunk.scenario, overrides, params=params, signals=signals)
         for i, (index, ov) in enumerate(chunk.runs):
             yield index, ov, batch.run(i)
         return
@@ -69,7 +74,8 @@ def run_chunk(chunk: Chunk) -> list[Row]:
     params = None if chunk.params is None else Path(chunk.params)
     base = spec.Baseline(offline.load(chunk.scenario, params, chunk.fixed))
     rows = []
-    for index, ov, run in _simulated(chunk):
+    signals = SIGNALS + (('x',) if figures_of_merit.DISTANCE_STATE in base.state_names else ())
+    for index, ov, run in _simulated(chunk, signals):
         end_steps = round(base.run_duration(ov) / base.dt)
         figures = figures_of_merit.run_figures(run, base.tracked, base.dt, base.input_limits(ov), base.state_names,
                                                end_steps, chunk.band, chunk.hf_cutoff)

@@ -143,8 +143,8 @@ def test_runs_of_different_durations_end_at_their_own():
                            signals=('u',))
     assert batch.steps.tolist() == [300, 6000] and batch.x is None
     assert math.isnan(batch.u[300, 0, 0]) and np.isfinite(batch.u[:, :, 1]).all()
-    with pytest.raises(ValueError, match='needs every signal'):
-        batch.run(0)
+    first = batch.run(0)   # what was kept, the rest empty
+    assert first.u.shape == (300, 1) and first.trajectory.x.shape == (300, 0)
 
 
 @pytest.mark.parametrize(('runs', 'words'), [
