@@ -141,7 +141,8 @@ def main(args: argparse.Namespace) -> int:
     except (spec.SpecError, table.TableError, figures.FigureError) as exc:
         fail(VERB, str(exc))
     where = f'the Dask cluster at {args.scheduler}' if args.scheduler else \
-        f'{min(args.workers or runner.default_workers(), len(plan.runs))} local process(es)'
+        f'{min(args.workers or runner.default_workers(), -(-len(plan.runs) // (args.chunk or runner.CHUNK)))} ' \
+        f'local process(es)'
     print(f'hosm sweep {scn.name}: {len(plan.runs)} runs on {where}', flush=True)
     transfer = runner.Transfer()
     start = time.perf_counter()
