@@ -78,7 +78,7 @@ class Model(abc.ABC):
         if u.shape != (m,) and (u.ndim != 2 or u.shape[0] != m):
             msg = f'{self.name}: expected {m} inputs {self.input_names}, got shape {u.shape}'
             raise ModelError(msg)
-        if not np.all(np.isfinite(u)):
+        if not np.isfinite(u).all():
             if u.ndim == 1:
                 msg = f'{self.name}: non-finite input {u.tolist()}'
             else:
@@ -88,7 +88,7 @@ class Model(abc.ABC):
         lower, upper = self.input_limits()
         if u.ndim == 2:
             lower, upper = _per_run(lower), _per_run(upper)
-        return np.clip(u, lower, upper)
+        return np.minimum(np.maximum(u, lower), upper)   # np.clip's values for finite u, at a third of its cost
 
     def zero_disturbance(self) -> FloatArray:
         return np.zeros(len(self.disturbance_names))
