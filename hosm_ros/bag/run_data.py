@@ -68,19 +68,19 @@ class ControllerTrace:
         A set point is a constant reference (every channel), or a ramp: a reference that moves
         on every sample (``reference_interpolation: linear``) is one segment, not one per step.
         """
-        if not len(self.reference):
+        n = len(self.reference)
+        if not n:
             return []
-        r = [tuple(row) for row in self.reference.tolist()]
-        n = len(r)
-        moving = [i < n - 1 and r[i + 1] != r[i] and (i == 0 or r[i] != r[i - 1]) for i in range(n)]
-        keys = [(bool(a), 'ramp' if m else ref) for a, m, ref in zip(self.active.tolist(), moving, r)]
-        out, start = [], 0
-        for i in range(1, n + 1):
-            if i == n or keys[i] != keys[start]:
-                if keys[start][0]:
-                    out.append(slice(start, i))
-                start = i
-        return out
+        r = np.asarray(self.reference, dtype=float).reshape(n, -1)
+        active = np.asarray(self.active, dtype=bool)
+        changes = np.any(r[1:] != r[:-1], axis=1)         # changes[i]: sample i + 1's reference is not i's
+        moving = np.zeros(n, dtype=bool)                   # on a ramp: it moves to the next sample and from the last
+        moving[:-1] = changes & np.concatenate(([True], changes[:-1]))
+        # a segment starts where being active, being on a ramp or (off ramps) the set point changes
+        new = (active[1:] != active[:-1]) | (moving[1:] != moving[:-1]) | (~moving[1:] & ~moving[:-1] & changes)
+        starts = np.concatenate(([0], np.flatnonzero(new) + 1))
+        ends = np.concatenate((starts[1:], [n]))
+        return [slice(int(a), int(b)) for a, b in zip(starts, ends) if active[a]]
 
     def is_ramp(self, segment: slice) -> bool:
         ref = self.reference[segment]
