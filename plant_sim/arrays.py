@@ -82,6 +82,18 @@ def spow(x: Value, p: float) -> Value:
     return math.copysign(abs(x) ** p, x) if x else x * 0.0
 
 
+def elementwise(scalar: Any, ufunc: np.ufunc) -> Any:
+    """The function ``x -> scalar(x)`` on one run (a ``math`` function, a float out) and
+    ``ufunc(x)`` on a batch."""
+    def f(x: Value) -> Value:
+        if x.__class__ is float or not is_batch(x):
+            return scalar(x)
+        return ufunc(x)
+    f.__name__ = f.__qualname__ = scalar.__name__
+    f.__doc__ = f'``math.{scalar.__name__}`` on one run, ``numpy.{ufunc.__name__}`` on a batch.'
+    return f
+
+
 def as_value(x: Value) -> Value:
     """A float for a 0-d array or numpy scalar (one run), the array itself for a batch."""
     return x if is_batch(x) else float(x)

@@ -7,8 +7,7 @@ such a record from one record per run; :func:`pick_params` gives run ``i``'s rec
 message about that run, or to rebuild its single-run model). The same functions serve model
 parameters, simulation settings and law gains.
 
-The module also holds per-run math beside :mod:`plant_sim.arrays` (:func:`sqrt`, :func:`sin`:
-``math`` on floats, numpy on arrays) and :func:`ops`, the per-run operations picked once for a
+The module also holds the per-run sine of the academic examples and :func:`ops`, the per-run operations picked once for a
 whole state vector (:class:`SingleRun`, :class:`Batch`), which the plant models' right-hand
 sides use to stay as fast as before for one run.
 """
@@ -23,7 +22,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from plant_sim.arrays import Value, is_batch, stack
+from plant_sim.arrays import Value, elementwise, stack
 from plant_sim.model import ModelError
 
 P = TypeVar('P')
@@ -103,14 +102,8 @@ def batch_size(params: Any) -> int | None:
     return sizes.pop() if sizes else None
 
 
-def sqrt(x: Value) -> Value:
-    """The square root per run (``math.sqrt`` on a float, NaN for a negative entry of a batch)."""
-    return np.sqrt(x) if is_batch(x) else math.sqrt(x)
-
-
-def sin(x: Value) -> Value:
-    """The sine per run."""
-    return np.sin(x) if is_batch(x) else math.sin(x)
+#: The sine per run (the academic examples' forcing).
+sin = elementwise(math.sin, np.sin)
 
 
 class SingleRun:

@@ -98,8 +98,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hosm_ros.control.law import GAIN_BOUND, SampledLaw, clip, elementwise, select, sign0, ssqrt
-from plant_sim.arrays import is_batch
+from hosm_ros.control.law import GAIN_BOUND, SampledLaw, clip, select, sign0, ssqrt
+from plant_sim.arrays import elementwise, is_batch
 from plant_sim.schema import Constraint, Schema, param
 
 SMOOTHING = ('sign', 'sat', 'power', 'sigmoid', 'atan', 'tanh')

@@ -25,7 +25,7 @@ from typing import Any, ClassVar, Protocol
 import numpy as np
 
 from plant_sim import arrays
-from plant_sim.arrays import Value, where
+from plant_sim.arrays import Value, elementwise, where
 from plant_sim.schema import Schema
 
 #: Largest magnitude of a gain, in the law's own units (V, 1/s, ...): far beyond what any plant
@@ -54,25 +54,13 @@ def select(c1: Value, a1: Value, c2: Value, a2: Value, default: Value) -> Value:
 
 def clip(x: Value, lower: float, upper: float) -> Value:
     """``lower if x < lower else upper if x > upper else x`` per run, for shared bounds
-    ``lower <= upper``: NaN stays NaN on a float too (``plant_sim.arrays.clip`` gives ``lower``
-    for a float NaN), as the saturations of the first-order law always did."""
+    ``lower <= upper``: NaN stays NaN, as the saturations of the first-order law always did (the
+    values of ``plant_sim.arrays.clip`` in one call with a float test first)."""
     if x.__class__ is float:
         return lower if x < lower else (upper if x > upper else x)
     if arrays.is_batch(x):
         return np.where(x < lower, lower, np.where(x > upper, upper, x))
     return lower if x < lower else (upper if x > upper else float(x))
-
-
-def elementwise(scalar: Any, ufunc: np.ufunc) -> Any:
-    """The function ``x -> scalar(x)`` on one run (a ``math`` function, a float out) and
-    ``ufunc(x)`` on a batch."""
-    def f(x: Value) -> Value:
-        if x.__class__ is float or not arrays.is_batch(x):
-            return scalar(x)
-        return ufunc(x)
-    f.__name__ = f.__qualname__ = scalar.__name__
-    f.__doc__ = f'``math.{scalar.__name__}`` on one run, ``numpy.{ufunc.__name__}`` on a batch.'
-    return f
 
 
 sqrt = elementwise(math.sqrt, np.sqrt)
