@@ -66,8 +66,8 @@ NODE_SCHEMA = Schema.from_dataclass(ControllerNodeSettings)
 
 
 class ControllerNode(HosmNode):
-    def __init__(self):
-        super().__init__('controller')
+    def __init__(self, node_name: str = 'controller', **kwargs: Any):
+        super().__init__(node_name, **kwargs)
         node = SchemaParameters(self, NODE_SCHEMA, self._settings_changed)
         self.settings = NODE_SCHEMA.build(ControllerNodeSettings, node.values)
         self.controller = Controller(self.settings.algorithm, dt=self.settings.dt)

@@ -106,8 +106,8 @@ def _doubles(values: np.ndarray) -> array.array:
 
 
 class PlantNode(HosmNode):
-    def __init__(self, default_model: str = 'motor', node_name: str = 'plant'):
-        super().__init__(node_name)
+    def __init__(self, default_model: str = 'motor', node_name: str = 'plant', **kwargs: Any):
+        super().__init__(node_name, **kwargs)
         node = SchemaParameters(self, NODE_SCHEMA, self._settings_changed, defaults={'model': default_model})
         self.settings = NODE_SCHEMA.build(PlantNodeSettings, node.values)
         model_type, params_type = MODELS[self.settings.model]

@@ -86,8 +86,8 @@ def _subscription_qos(offered: list[QoSProfile]) -> QoSProfile:
 
 
 class RecorderNode(HosmNode):
-    def __init__(self):
-        super().__init__('recorder')
+    def __init__(self, node_name: str = 'recorder', **kwargs: Any):
+        super().__init__(node_name, **kwargs)
         values = SchemaParameters(self, SCHEMA).values
         self.settings = SCHEMA.build(RecorderSettings, values)
         output = self.settings.output or datetime.now().strftime('rosbag2_%Y_%m_%d-%H_%M_%S')

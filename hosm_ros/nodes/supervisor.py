@@ -90,8 +90,8 @@ class Adoption:
 
 
 class SupervisorNode(HosmNode):
-    def __init__(self):
-        super().__init__('supervisor')
+    def __init__(self, node_name: str = 'supervisor', **kwargs: Any):
+        super().__init__(node_name, **kwargs)
         self._own_update = False
         self._params = SchemaParameters(self, SUPERVISOR_SCHEMA, self._changed, extra_check=self._check)
         self.settings = SUPERVISOR_SCHEMA.build(SupervisorSettings, self._params.values)
