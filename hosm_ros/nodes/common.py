@@ -21,6 +21,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from hosm_ros import realtime
 from hosm_ros.environment import prepare
 from hosm_ros.nodes.params import AtomicParameterService
 from hosm_ros.startgate import StartGate, node_names
@@ -120,6 +121,13 @@ def run(factory: Callable[[], HosmNode], args: Sequence[str] | None = None) -> i
 
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
     prepare()
+    try:
+        priority_note = realtime.apply_from_environment()   # before rclpy starts its threads
+    except realtime.PriorityError as exc:
+        print(f'[{os.path.basename(sys.argv[0])}] error: {exc}', file=sys.stderr)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        return 2
     rclpy.init(args=list(sys.argv if args is None else args),
                signal_handler_options=SignalHandlerOptions.NO)
     node: HosmNode | None = None
@@ -128,6 +136,9 @@ def run(factory: Callable[[], HosmNode], args: Sequence[str] | None = None) -> i
     try:
         if not stop['requested']:
             node = factory()
+            if priority_note:
+                log = node.get_logger()
+                (log.info if priority_note.startswith(realtime.APPLIED) else log.warning)(priority_note)
     except (ValueError, OSError, ParameterException) as exc:
         # A configuration error (bad parameter, unusable bag path): say what, no traceback.
         print(f'[{os.path.basename(sys.argv[0])}] error: {exc}', file=sys.stderr)
