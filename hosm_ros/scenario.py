@@ -16,8 +16,8 @@ A scenario is a YAML file in ``params/scenarios/``::
           params_files: [khan_motor_position.yaml]
 
 Parameter files are ordinary ROS 2 files (``node: ros__parameters: ...``); the launcher
-adds the run's own settings (mode, duration, use_sim_time, how many subscribers to wait
-for) on top. This module only reads and checks; ``hosm launch`` starts the processes.
+adds the run's own settings (mode, duration, how many subscribers to wait for) on top.
+This module only reads and checks; ``hosm launch`` starts the processes.
 """
 
 from __future__ import annotations
@@ -91,6 +91,14 @@ class Scenario:
         Each node waits until everyone who listens to its topics does, so that no step is
         lost: ``recorded(topic)`` tells whether the recorder takes a topic, and
         ``recorder_clock`` whether it listens to /clock (for its timestamps).
+
+        The suite's nodes run without ``use_sim_time``: a controller's law reads the time of
+        each state from its stamp (sim time), every timer of the suite runs on the steady clock,
+        and the recorder takes /clock itself; a node with ``use_sim_time`` subscribes to /clock,
+        one delivery per node per step that none of them used (issue 13: about a tenth of a
+        supervised step's deliveries). So ``ros2 param get`` of a controller's ``use_sim_time``
+        says ``False``: its ROS clock is the system's, which is what it runs on. Other
+        executables (a user's own node) keep ``use_sim_time: true``, as before.
         """
         n = len(self.controllers)
         supervisor = self.supervisor
@@ -105,7 +113,7 @@ class Scenario:
                     'required_readers': readers([c.name for c in self.controllers]
                                                 + ([supervisor.name] if supervisor else []), '/plant/state'),
                     'required_signal_readers': readers([], '/plant/signals'),
-                    'required_clock_subscribers': n + recorder_clock}   # controllers' time sources
+                    'required_clock_subscribers': int(recorder_clock)}
         if node.role == 'supervisor':
             plant = {**self.plant.file_parameters(), **self.plant.parameters}
             return {'mode': self.mode, 'dt': float(plant.get('dt', 1e-3)),
@@ -113,7 +121,9 @@ class Scenario:
                     'required_subscribers': 1 + recorded('/plant/command'),
                     'required_readers': readers([self.plant.name], '/plant/command'),
                     'required_event_subscribers': int(recorded(f'/{node.name}/events'))}
-        run: dict[str, Any] = {'use_sim_time': True}
+        run: dict[str, Any] = {}
+        if node.role == 'other':
+            run['use_sim_time'] = True
         if node.role == 'controller':
             if supervisor is not None:
                 run['supervised'] = True

@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
+from array import array
 from dataclasses import dataclass
 from typing import Any
-
-import time
 
 from rclpy.clock import Clock, ClockType
 
@@ -94,11 +94,20 @@ class ControllerNode(HosmNode):
         self._last_step = -1
         self._last_command: ControlCommand | None = None
         self._waiting: PlantState | None = None
-        self.create_timer(0.01, self._answer_waiting, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # Needed only until the first answer (then nothing is ever waited for again): cancelled
+        # then, since rclpy's events executor inspects the callback's signature at every call.
+        self._waiting_timer = self.create_timer(0.01, self._answer_waiting,
+                                                clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._failed_reason = ''
         self._runs = RunFilter(self.settings.run_id, 'plant state')
         self._gate = StartGate({}, time.monotonic())
         self._answered = False   # once it has answered, observers never hold it again
+        # One command and one status, filled in at every step (building them was most of a
+        # step's cost); the fields that are the same at every step are set once, here or when
+        # the parameters they come from change. The values published are the same.
+        self._name = self.get_name()
+        self._command = ControlCommand(controller=self._name)
+        self._status = ControllerStatus(controller=self._name, algorithm=self.settings.algorithm)
         self._advisories: list[str] = []
         self._report_advisories()
         self.get_logger().info(f'{self.settings.algorithm} controller, dt={self.settings.dt:g} s')
@@ -132,7 +141,10 @@ class ControllerNode(HosmNode):
         self._report_advisories()
 
     def _report_advisories(self) -> None:
+        """Log the law's advisories; they and the tracked outputs go in every status from now."""
         self._advisories = self.controller.advisories()
+        self._status.advisories = self._advisories
+        self._status.channels = self.controller.tracked_outputs
         for advisory in self._advisories:
             self.get_logger().warning(f'advisory: {advisory}')
 
@@ -198,27 +210,33 @@ class ControllerNode(HosmNode):
             return None
         self._failed_reason = ''
         self._last_step = msg.step
-        self._answered = True
+        if not self._answered:
+            self._answered = True
+            self._waiting_timer.cancel()
         # The command first: the plant waits for it; the status only goes to observers.
-        command = ControlCommand(header=msg.header, step=msg.step, controller=self.get_name(), run_id=msg.run_id,
-                                 input_names=list(msg.input_names), input=list(result.u))
+        command = self._command
+        command.header = msg.header
+        command.step = msg.step
+        command.run_id = msg.run_id
+        if command.input_names != msg.input_names:
+            command.input_names = msg.input_names
+        command.input = u = array('d', result.u)
         self._last_command = command
         self._command_pub.publish(command)
-        status = ControllerStatus()
+        status = self._status
         status.header.stamp = msg.header.stamp
         status.step = msg.step
-        status.controller = self.get_name()
-        status.algorithm = self.settings.algorithm
         status.run_id = msg.run_id
         status.active = self._active
-        status.channels = self.controller.tracked_outputs
-        status.reference = list(result.reference)
-        status.error = list(result.error)
-        status.sliding_variable = list(result.s)
-        status.command = list(result.u)
+        status.reference = array('d', result.reference)
+        status.error = array('d', result.error)
+        status.sliding_variable = array('d', result.s)
+        status.command = u
         internal = self.controller.internal()
-        status.internal_names, status.internal = list(internal), list(internal.values())
-        status.advisories = self._advisories
+        names = list(internal)
+        if status.internal_names != names:
+            status.internal_names = names
+        status.internal = array('d', internal.values())
         self._status_pub.publish(status)
         self._last_status = status
         return command

@@ -115,6 +115,7 @@ class SupervisorNode(HosmNode):
         self._no_plant_reported = False
         self._last_event = ''
         self._plant_pub = self.create_publisher(ControlCommand, COMMAND_TOPIC, DATA_QOS)
+        self._forwarded_msg = ControlCommand()
         self._status_pub = self.create_publisher(SupervisorStatus, SUPERVISOR_STATUS_TOPIC, LATCHED)
         self._events_pub = self.create_publisher(SupervisorEvent, SUPERVISOR_EVENTS_TOPIC, EVENTS_QOS)
         self.gate = StartGate({}, now)
@@ -304,9 +305,12 @@ class SupervisorNode(HosmNode):
         if self.run.ended or name not in self._commands:
             return                  # the run is over, or name left (a message already on its way)
         kept = self._commands[name]
-        kept[msg.step] = msg
+        if kept and msg.step < next(reversed(kept)):
+            kept = self._commands[name] = dict(sorted({**kept, msg.step: msg}.items()))   # out of order: rare
+        else:
+            kept[msg.step] = msg
         if len(kept) > KEEP:
-            del kept[min(kept)]
+            del kept[next(iter(kept))]    # the oldest step: the keys are kept in ascending order
         if all(math.isfinite(u) for u in msg.input):
             joining = name in self.board.joining
             left = self.board.answering(name)
@@ -407,9 +411,16 @@ class SupervisorNode(HosmNode):
         return k in self._commands[active]
 
     def _forward(self, cmd: ControlCommand, k: int) -> None:
-        self._plant_pub.publish(ControlCommand(header=cmd.header, step=k, controller=cmd.controller,
-                                               run_id=self.runs.run_id or '', input_names=list(cmd.input_names),
-                                               input=list(cmd.input)))
+        """Publish ``cmd`` for step ``k`` on the plant's command topic under this run's id. One
+        message object, filled in at every step (building one was a third of a forward's cost)."""
+        out = self._forwarded_msg
+        out.header = cmd.header
+        out.step = k
+        out.controller = cmd.controller
+        out.run_id = self.runs.run_id or ''
+        out.input_names = cmd.input_names
+        out.input = cmd.input
+        self._plant_pub.publish(out)
         self._forwarded = k
         self._last_forward = time.monotonic()
 

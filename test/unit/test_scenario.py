@@ -21,9 +21,9 @@ def test_the_default_scenario_loads():
     assert run['required_subscribers'] == 2          # the controller and the recorder
     assert run['required_readers'] == ['controller', 'recorder']
     assert run['required_signal_readers'] == ['recorder']
-    assert run['required_clock_subscribers'] == 2    # the controller's time source and the recorder
+    assert run['required_clock_subscribers'] == 1    # the recorder (no node of the suite uses sim time)
     assert scn.node_parameters(scn.controllers[0], everything, True) == {
-        'use_sim_time': True, 'required_subscribers': 2, 'required_readers': ['motor_plant', 'recorder'],
+        'required_subscribers': 2, 'required_readers': ['motor_plant', 'recorder'],
         'required_status_subscribers': 1}
     only_plant = lambda topic: topic.startswith('/plant/')  # noqa: E731
     assert scn.node_parameters(scn.controllers[0], only_plant, True)['required_status_subscribers'] == 0
