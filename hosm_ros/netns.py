@@ -266,7 +266,9 @@ def split_run(scenario: str, bag: Path, env: Mapping[str, str], pair: NamespaceP
     """
     from hosm_ros import scenario as scenario_mod
     from hosm_ros.cli.launch import params_dir
+    from hosm_ros.environment import prepare
     from hosm_ros.runs import new_run_id
+    prepare()   # the ament index of this environment, where the scenarios are
     pdir = params_dir()
     scn = scenario_mod.load(scenario_mod.find(scenario, pdir), pdir)
     if duration is not None:
