@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import os
 import sqlite3
+import struct
 import sys
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -33,6 +34,9 @@ from io import StringIO
 from pathlib import Path
 from typing import BinaryIO, Protocol
 
+import mcap
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
 from mcap.writer import Writer as McapWriter
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
@@ -155,6 +159,61 @@ class _StorageFile(Protocol):
 
 #: Bytes a Message record adds to its data (opcode, length, channel, sequence, two times).
 _MESSAGE_RECORD = 1 + 8 + 2 + 4 + 8 + 8
+#: A Message record's head (MCAP spec, "Message" op 0x05): opcode, record length, channel id,
+#: sequence, log time, publish time, little-endian; the data follows.
+_MESSAGE_HEAD = struct.Struct('<BQHIQQ')
+
+
+class _MessageAppender:
+    """``Writer.add_message`` of the mcap library (1.6.0, the version constraints.txt pins) in
+    one struct pack: the same bytes in the chunk, the same message index entry, the same
+    statistics, at about a sixth of its cost (issue 13: the recorder takes 8 messages a plant
+    step of motor_switching, add_message was ~24 us each). It works on the writer's private
+    state, so it is used only with that version, for a chunked writer; otherwise (:meth:`for_writer`
+    gives None) messages go through ``add_message``. test_bag_writer checks that both give
+    the same file bytes."""
+
+    VERSION = '1.6.0'
+
+    def __init__(self, writer: McapWriter):
+        self._writer = writer
+        self._statistics = writer._Writer__statistics
+        self._chunk = writer._Writer__chunk_builder
+        self._chunk_size = writer._Writer__chunk_size
+        self._finalize = writer._Writer__finalize_chunk
+
+    @classmethod
+    def for_writer(cls, writer: McapWriter) -> _MessageAppender | None:
+        if mcap.__version__ != cls.VERSION or getattr(writer, '_Writer__chunk_builder', None) is None:
+            return None
+        return cls(writer)
+
+    def add(self, channel: int, timestamp_ns: int, data: bytes) -> None:
+        """``add_message(channel, log_time=timestamp_ns, data=data, publish_time=timestamp_ns)``."""
+        stats, chunk = self._statistics, self._chunk
+        if stats.message_count == 0:
+            stats.message_start_time = timestamp_ns
+        else:
+            stats.message_start_time = min(timestamp_ns, stats.message_start_time)
+        stats.message_end_time = max(timestamp_ns, stats.message_end_time)
+        stats.channel_message_counts[channel] += 1
+        stats.message_count += 1
+        if chunk.num_messages == 0:
+            chunk.message_start_time = timestamp_ns
+        else:
+            chunk.message_start_time = min(chunk.message_start_time, timestamp_ns)
+        chunk.message_end_time = max(chunk.message_end_time, timestamp_ns)
+        index = chunk.message_indices.get(channel)
+        if not index:
+            index = chunk.message_indices[channel] = MessageIndex(channel_id=channel, records=[])
+        buffer = chunk.record_writer._buffer     # replaced by a new one at each chunk's end
+        index.records.append((timestamp_ns, buffer.tell()))
+        chunk.num_messages += 1
+        buffer.write(_MESSAGE_HEAD.pack(Opcode.MESSAGE, len(data) + _MESSAGE_RECORD - 9, channel, 0, timestamp_ns,
+                                        timestamp_ns))
+        buffer.write(data)
+        if buffer.tell() > self._chunk_size:
+            self._finalize()
 
 
 class _McapFile:
@@ -169,6 +228,7 @@ class _McapFile:
                                 compression=CompressionType.ZSTD if compression == 'zstd' else CompressionType.NONE,
                                 enable_crcs=True, enable_data_crcs=True)
         self._mcap.start(profile='ros2', library=_library())
+        self._appender = _MessageAppender.for_writer(self._mcap)
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._written = self._file.tell()     # bytes handed to the file (chunks closed so far)
@@ -182,7 +242,11 @@ class _McapFile:
             {'offered_qos_profiles': info.qos_yaml, 'topic_type_hash': info.digest})
 
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
-        self._mcap.add_message(self._channels[topic], log_time=timestamp_ns, data=data, publish_time=timestamp_ns)
+        if self._appender is not None:
+            self._appender.add(self._channels[topic], timestamp_ns, data)
+        else:
+            self._mcap.add_message(self._channels[topic], log_time=timestamp_ns, data=data,
+                                   publish_time=timestamp_ns)
         position = self._file.tell()
         if position != self._written:         # the chunk was full and went to the file
             self._written, self._pending = position, 0
