@@ -21,6 +21,8 @@ NODE_EXECUTABLES = [
     'controller = hosm_ros.entry:controller',
     'recorder = hosm_ros.entry:recorder',
     'supervisor = hosm_ros.entry:supervisor',
+    # several of the nodes above in one process (composed mode): container --node NAME=EXECUTABLE ...
+    'container = hosm_ros.entry:container',
 ]
 #: Commands a user types, installed in bin/ (on PATH), as ros2cli installs `ros2`: not in
 #: lib/hosm_ros, so that `ros2 pkg executables hosm_ros` lists only the nodes.

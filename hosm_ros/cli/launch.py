@@ -37,6 +37,7 @@ from pathlib import Path
 import yaml
 
 from hosm_ros import domain as domain_mod
+from hosm_ros import realtime
 from hosm_ros import scenario as scenario_mod
 from hosm_ros.bag.selection import TopicSelection
 from hosm_ros.cli import overrides as overrides_mod
@@ -73,6 +74,12 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
                    help='override a node parameter, e.g. controller:u0=0.3 (repeatable)')
     p.add_argument('--no-record', action='store_true', help='run without the recorder (no bag)')
     p.add_argument('--no-summary', action='store_true', help='do not print the run summary')
+    p.add_argument('--composed', action='store_true',
+                   help='every node of the run (recorder included) in one process, one executor: the same nodes, '
+                        'names, parameters and topics, a faster loop (ros2 run hosm_ros container)')
+    p.add_argument('--rt-priority', type=int, metavar='N',
+                   help=f'ask for SCHED_FIFO at priority N ({realtime.LOWEST}-{realtime.HIGHEST}) for every node '
+                        f'process ({realtime.PRIORITY_ENV}); where not permitted a node says so and runs normally')
     p.set_defaults(func=main, usage_error=p.error)
 
 
@@ -180,6 +187,9 @@ _QuotingDumper.add_representer(str, lambda dumper, data: dumper.represent_scalar
 
 #: The recorder's exit code when it cannot start (bad output path): nothing was recorded.
 RECORDER_CANNOT_START = 2
+#: Wall seconds the container of a composed run may take to stop every node: what the separate
+#: mode gives the nodes (15 s) and then the recorder (15 s), one after the other.
+CONTAINER_STOP_BOUND = 30.0
 
 
 def _terminate_with_parent() -> None:
@@ -191,36 +201,74 @@ def _terminate_with_parent() -> None:
         pass  # not Linux: the launcher still stops its nodes on SIGINT/SIGTERM
 
 
+class ComposedNode:
+    """A node of the run's container, seen as :meth:`Run.wait` sees a node process: ``poll()``
+    is its exit code once the container's report file says it ended by itself (its configuration
+    refused, or it finished); a node the container stopped has not ended by itself. The plant's
+    end is also the container's (it exits with the plant's code) when the container ended
+    without a word of the plant."""
+
+    def __init__(self, container: subprocess.Popen[bytes], report: Path, name: str, is_plant: bool):
+        self.container, self.report, self.name, self.is_plant = container, report, name, is_plant
+
+    @property
+    def returncode(self) -> int | None:
+        return self.poll()
+
+    def poll(self) -> int | None:
+        from hosm_ros.nodes.common import STOPPED
+        from hosm_ros.nodes.container import read_report
+        end = read_report(self.report).get(self.name)
+        if end is None:
+            return self.container.poll() if self.is_plant else None
+        return None if end.how == STOPPED else end.code
+
+
 class Run:
     """The processes of one scenario run.
 
     ``env`` is the nodes' environment (the run's ROS domain), ``run_id`` the name every node
     but the recorder is given, ``stop_requested`` tells whether a signal asked to stop (the
-    start then spawns no further node).
+    start then spawns no further node); ``composed``: every node in one ``container`` process.
     """
 
     def __init__(self, scn: scenario_mod.Scenario, bag: Path, overrides: dict[str, dict[str, object]],
                  env: dict[str, str] | None = None, run_id: str = '',
-                 stop_requested: Callable[[], bool] = lambda: False):
+                 stop_requested: Callable[[], bool] = lambda: False, composed: bool = False):
         self.scenario = scn
         self.bag = bag
         self.overrides = overrides
         self.env = env
         self.run_id = run_id
         self.stop_requested = stop_requested
+        self.composed = composed
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        #: what ended of the run, by node name: the node processes, or the container's nodes
+        self.nodes: dict[str, subprocess.Popen[bytes] | ComposedNode] = {}
         self.recorder_failed = False
         self.workdir = Path(tempfile.mkdtemp(prefix='hosm_launch_'))
 
-    def command(self, exe: Path, name: str, params: dict[str, object]) -> list[str]:
-        """The node's command line with one parameter file holding everything it is given.
+    def params_file(self, sections: dict[str, dict[str, object]]) -> Path:
+        """One parameter file holding everything each node (section) is given.
 
         One file, not a chain of --params-file: rcl silently keeps the first value when two
         files give a parameter different types, which would hide a bad --set.
         """
-        run_file = self.workdir / f'{name}.yaml'
-        run_file.write_text(yaml.dump({name: {'ros__parameters': params}}, Dumper=_QuotingDumper), encoding='utf-8')
-        return [str(exe), '--ros-args', '-r', f'__node:={name}', '--params-file', str(run_file)]
+        run_file = self.workdir / f'{"_".join(sections) if len(sections) == 1 else "container"}.yaml'
+        run_file.write_text(yaml.dump({name: {'ros__parameters': params} for name, params in sections.items()},
+                                      Dumper=_QuotingDumper), encoding='utf-8')
+        return run_file
+
+    def command(self, exe: Path, name: str, params: dict[str, object]) -> list[str]:
+        """The node's command line with its parameter file."""
+        return [str(exe), '--ros-args', '-r', f'__node:={name}', '--params-file', str(self.params_file({name: params}))]
+
+    def container_command(self, exe: Path, nodes: dict[str, tuple[str, dict[str, object]]]) -> list[str]:
+        """The container's command line: ``nodes`` maps each name to its executable and parameters."""
+        members = [arg for name, (executable, _) in nodes.items() for arg in ('--node', f'{name}={executable}')]
+        run_file = self.params_file({name: params for name, (_, params) in nodes.items()})
+        return [str(exe), *members, '--report', str(self.workdir / 'ends.txt'), '--ros-args', '--params-file',
+                str(run_file)]
 
     def start(self) -> None:
         exes = executables()   # checked by check_run before the banner
@@ -251,9 +299,19 @@ class Run:
             rec['custom_data'] = [*rec['custom_data'], *(
                 f'parameters.{name}={json.dumps(values, sort_keys=True, separators=(",", ":"))}'
                 for name, values in params.items())]
+        if self.composed:
+            nodes = {**({'recorder': ('recorder', rec)} if record else {}),
+                     **{node.name: (node.executable, params[node.name]) for node in scn.nodes}}
+            self._spawn('container', self.container_command(exes['container'], nodes))
+            if 'container' in self.procs:
+                self.nodes = {name: ComposedNode(self.procs['container'], self.workdir / 'ends.txt', name,
+                                                 name == scn.plant.name) for name in nodes}
+            return
+        if record:
             self._spawn('recorder', self.command(exes['recorder'], 'recorder', rec))
         for node in scn.nodes:
             self._spawn(node.name, self.command(exes[node.executable], node.name, params[node.name]))
+        self.nodes = dict(self.procs)
 
     def recorder_parameters(self) -> dict[str, object]:
         """What the recorder is given: the scenario's record settings, then the --set overrides."""
@@ -279,22 +337,22 @@ class Run:
 
     def wait(self, timeout: float) -> tuple[bool, str]:
         """Until the plant finishes, a node dies, the timeout passes or a stop is requested."""
-        if self.stop_requested() or self.scenario.plant.name not in self.procs:
+        if self.stop_requested() or self.scenario.plant.name not in self.nodes:
             return False, 'interrupted'
-        plant = self.procs[self.scenario.plant.name]
+        plant = self.nodes[self.scenario.plant.name]
         start = time.monotonic()
         reported: set[str] = set()
         supervised = {n.name for n in self.scenario.controllers} if self.scenario.supervisor else set()
         while True:
             if self.stop_requested():
                 return False, 'interrupted'
-            if self.procs.get('recorder') is not None and self.procs['recorder'].poll() == RECORDER_CANNOT_START:
+            if self.nodes.get('recorder') is not None and self.nodes['recorder'].poll() == RECORDER_CANNOT_START:
                 self.recorder_failed = True   # it said why; the plant would wait for it forever
                 return False, 'the recorder could not start'
             code = plant.poll()
             if code is not None:
                 return code == 0, 'plant finished' if code == 0 else f'plant exited with code {code}'
-            for name, proc in self.procs.items():
+            for name, proc in self.nodes.items():
                 if proc is plant or proc.poll() is None:
                     continue
                 if name == 'recorder' or name in supervised:
@@ -307,6 +365,9 @@ class Run:
                               file=sys.stderr, flush=True)
                     continue
                 return False, f'{name} exited early with code {proc.returncode}'
+            container = self.procs.get('container') if self.composed else None
+            if container is not None and container.poll() is not None:
+                return False, f'the container exited with code {container.returncode}'
             if timeout and time.monotonic() - start > timeout:
                 return False, f'timed out after {timeout:g} s wall clock'
             time.sleep(0.02)
@@ -317,6 +378,8 @@ class Run:
         SIGTERM, not SIGINT: a node stops on either the same way, but one still in Python's
         own start-up (before its handlers) ends silently on SIGTERM, on SIGINT with a traceback.
         """
+        if self.composed:
+            return self._stop_container()
         problems = []
         order = [n for n in self.procs if n != 'recorder'] + (['recorder'] if 'recorder' in self.procs else [])
         for group in ([n for n in order if n != 'recorder'], ['recorder']):
@@ -335,6 +398,29 @@ class Run:
                 if proc.returncode not in (0, -signal.SIGINT, -signal.SIGTERM) and not (
                         name == 'recorder' and self.recorder_failed):
                     problems.append(f'{name} exited with code {proc.returncode}')
+        shutil.rmtree(self.workdir, ignore_errors=True)
+        return problems
+
+    def _stop_container(self) -> list[str]:
+        """Stop the container (which stops its nodes, the recorder last); report as :meth:`stop`
+        does, each node by the code the container reported for it."""
+        problems = []
+        proc = self.procs.get('container')
+        if proc is not None:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout=CONTAINER_STOP_BOUND)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+                problems.append(f'the container did not stop within {CONTAINER_STOP_BOUND:g} s and was killed')
+            from hosm_ros.nodes.container import read_report
+            ends = read_report(self.workdir / 'ends.txt')
+            problems += [f'{name} exited with code {end.code}' for name, end in ends.items()
+                         if end.code != 0 and not (name == 'recorder' and self.recorder_failed)]
+            if proc.returncode not in (0, -signal.SIGINT, -signal.SIGTERM) and not problems:
+                problems.append(f'the container exited with code {proc.returncode}')
         shutil.rmtree(self.workdir, ignore_errors=True)
         return problems
 
@@ -503,17 +589,31 @@ def check_arguments(args: argparse.Namespace) -> tuple[scenario_mod.Scenario, Pa
         fail(VERB, str(exc))
     if recording:
         recorder_selection({'topics': list(scn.record.get('topics') or []), **overrides.get('recorder', {})})
-    _check_executables(scn)
+    if args.rt_priority is not None:
+        try:
+            realtime.requested({realtime.PRIORITY_ENV: str(args.rt_priority)})
+        except realtime.PriorityError:
+            fail(VERB, f'--rt-priority must be an integer in {realtime.LOWEST}..{realtime.HIGHEST} (0: off), '
+                       f'not {args.rt_priority}')
+    _check_executables(scn, args.composed)
     return scn, bag, overrides
 
 
-def _check_executables(scn: scenario_mod.Scenario) -> None:
-    """Each node's executable (and the recorder's) is installed in hosm_ros."""
+def _check_executables(scn: scenario_mod.Scenario, composed: bool = False) -> None:
+    """Each node's executable (and the recorder's, and the container of a composed run) is
+    installed in hosm_ros; a composed run's nodes are ones the container can create."""
     try:
         exes = executables()
     except PackageNotFound as exc:
         fail(VERB, str(exc))
     needed = [n.executable for n in scn.nodes] + (['recorder'] if scn.record.get('enabled', True) else [])
+    if composed:
+        from hosm_ros.nodes.container import NODE_CLASSES
+        for exe in needed:
+            if exe not in NODE_CLASSES:
+                fail(VERB, f'scenario {scn.name}: {exe} cannot run in a container (--composed); '
+                           f'it runs {", ".join(sorted(NODE_CLASSES))}')
+        needed.append('container')
     for exe in needed:
         if exe not in exes:
             fail(VERB, f'scenario {scn.name}: ' + unknown('executable', exe, exes, ' in hosm_ros'))
@@ -546,13 +646,16 @@ def _run(args: argparse.Namespace, signals: Signals, scn: scenario_mod.Scenario,
     env, env_notes = node_environment(claim)
     timeout = default_timeout(scn, overrides) if args.timeout is None else args.timeout
     run_id = f'{scn.name}-{secrets.token_hex(4)}'
-    print(f'hosm launch: {scn.name} ({scn.mode}, {scn.duration:g} s sim time), bag {bag if recording else "none"}')
+    how = f'{scn.mode}, composed' if args.composed else scn.mode
+    print(f'hosm launch: {scn.name} ({how}, {scn.duration:g} s sim time), bag {bag if recording else "none"}')
     limit = f'{timeout:.0f} s wall clock' if timeout else 'none'
     print(f'hosm launch: run {run_id} on ROS_DOMAIN_ID={claim.domain}, time-out {limit}')
     for note in notes + env_notes:
         print(f'hosm launch: {note}', file=sys.stderr if note.startswith('warning') else sys.stdout)
     sys.stdout.flush()
-    run = Run(scn, bag, overrides, env, run_id, signals.requested)
+    if args.rt_priority is not None:
+        env[realtime.PRIORITY_ENV] = str(args.rt_priority)
+    run = Run(scn, bag, overrides, env, run_id, signals.requested, composed=args.composed)
     wall = time.monotonic()
     try:
         run.start()

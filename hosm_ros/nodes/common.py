@@ -13,6 +13,7 @@ import signal
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -107,6 +108,27 @@ def _wait_for_acks(node: Node, bound: float) -> None:
         pub.wait_for_all_acked(Duration(seconds=left))
 
 
+#: How a member of :func:`run_members` ended: its configuration was refused, it finished by
+#: itself, or the process stopped it (a signal, the end of the run).
+CONFIGURATION, FINISHED, STOPPED = 'configuration', 'finished', 'stopped'
+
+
+@dataclass(frozen=True)
+class Member:
+    """One node of a process that :func:`run_members` spins.
+
+    ``name`` labels its configuration error ('' for a process of one node: the program's name
+    says it); ``ends_run``: its end stops every node of the process (the plant), which then
+    exits with its code; ``stops_last``: stopped after every other node has left the executor,
+    so that it drains alone what they published (the recorder).
+    """
+
+    factory: Callable[[], HosmNode]
+    name: str = ''
+    ends_run: bool = True
+    stops_last: bool = False
+
+
 def run(factory: Callable[[], HosmNode], args: Sequence[str] | None = None) -> int:
     """Create the node with ``factory`` and spin it until it finishes or a signal arrives.
 
@@ -114,52 +136,97 @@ def run(factory: Callable[[], HosmNode], args: Sequence[str] | None = None) -> i
     stop, the node is then destroyed before it spins (the recorder closes its empty bag).
     A signal before the factory skips it: nothing of the run exists yet.
     """
+    return run_members([Member(factory)], args)
+
+
+def run_members(members: Sequence[Member], args: Sequence[str] | None = None,
+                on_end: Callable[[str, int, str], None] = lambda name, code, how: None) -> int:
+    """:func:`run` of several nodes in one process and one executor (``hosm_ros container``).
+
+    The nodes are created in order; a configuration error of one is one line naming it and
+    exit code 2 (the nodes created before it are stopped). The process stops when a member
+    that ``ends_run`` finishes, on a signal, or when every node has finished; a node that
+    finishes by itself before that is stopped and removed, and the others go on. ``on_end``
+    hears each member's end: its ``name``, exit code and how it ended (:data:`CONFIGURATION`,
+    :data:`FINISHED` by itself, or :data:`STOPPED` by the process).
+    The exit code is the first ``ends_run`` member's, else the first non-zero one.
+    """
     stop = {'requested': False}
 
     def request_stop(signum: int, frame: object) -> None:
         stop['requested'] = True
 
+    program = os.path.basename(sys.argv[0])
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
     prepare()
     try:
         priority_note = realtime.apply_from_environment()   # before rclpy starts its threads
     except realtime.PriorityError as exc:
-        print(f'[{os.path.basename(sys.argv[0])}] error: {exc}', file=sys.stderr)
+        print(f'[{program}] error: {exc}', file=sys.stderr)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         return 2
     rclpy.init(args=list(sys.argv if args is None else args),
                signal_handler_options=SignalHandlerOptions.NO)
-    node: HosmNode | None = None
+    nodes: dict[int, HosmNode] = {}   # by index in members, in order
     executor = make_executor()
-    code = 0
+    configuration_error = False
     try:
-        if not stop['requested']:
-            node = factory()
-            if priority_note:
-                log = node.get_logger()
-                (log.info if priority_note.startswith(realtime.APPLIED) else log.warning)(priority_note)
+        for i, member in enumerate(members):
+            if stop['requested']:
+                break
+            nodes[i] = member.factory()
     except (ValueError, OSError, ParameterException) as exc:
         # A configuration error (bad parameter, unusable bag path): say what, no traceback.
-        print(f'[{os.path.basename(sys.argv[0])}] error: {exc}', file=sys.stderr)
-        code = 2
+        label = f'{members[len(nodes)].name}: ' if members[len(nodes)].name else ''
+        print(f'[{program}] error: {label}{exc}', file=sys.stderr)
+        on_end(members[len(nodes)].name, 2, CONFIGURATION)
+        configuration_error = True
+    if priority_note and nodes:
+        log = nodes[min(nodes)].get_logger()
+        (log.info if priority_note.startswith(realtime.APPLIED) else log.warning)(priority_note)
+    spinning = dict(nodes)
+    ended: dict[int, int] = {}
+
+    def end(i: int) -> None:
+        node = spinning.pop(i)
+        try:
+            node.on_stop(executor)   # e.g. the recorder finalises its bag
+            _wait_for_acks(node, ACK_BOUND)
+        finally:
+            executor.remove_node(node)
+            ended[i] = node.exit_code
+            on_end(members[i].name, node.exit_code, FINISHED if node.finished else STOPPED)
+
     try:
-        if node is not None:
+        for node in spinning.values():
             executor.add_node(node)
-            while not stop['requested'] and not node.finished:
-                executor.spin_once(timeout_sec=0.05)
+        while spinning and not stop['requested'] and not configuration_error:
+            executor.spin_once(timeout_sec=0.05)
+            done = [i for i, node in spinning.items() if node.finished]
+            if any(members[i].ends_run for i in done):
+                break
+            for i in done:
+                end(i)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
-            try:
-                node.on_stop(executor)   # e.g. the recorder finalises its bag
-                _wait_for_acks(node, ACK_BOUND)
-            finally:
-                code = node.exit_code
+        try:
+            for last in (False, True):
+                for i in [i for i in spinning if members[i].stops_last is last]:
+                    end(i)
+        finally:
+            if configuration_error:
+                code = 2
+            else:
+                codes = [ended.get(i, node.exit_code) for i, node in nodes.items()]
+                leading = [ended.get(i, node.exit_code) for i, node in nodes.items() if members[i].ends_run]
+                code = leading[0] if leading else next((c for c in codes if c), 0)
+            if nodes:
                 exit_within(DEFAULT_BOUND, code)   # the DDS teardown can livelock: see teardown.py
+            for node in nodes.values():
                 node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+            rclpy.try_shutdown()
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
     return code
