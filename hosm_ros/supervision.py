@@ -535,6 +535,9 @@ class RunMembership:
         if self.run_id is None:
             return self._foreign(run_id, f'a plant already at step {step} (run {_shown(run_id)}) publishes on '
                                          f'{topic}: driven by another supervisor, ignored (set run_id to join it)')
+        if run_id == self.run_id:    # the every-step case first: no report text made for it
+            self.report = ''
+            return Verdict.OURS
         return self._judge(run_id, f'a plant of another run (id {_shown(run_id)}) publishes on {topic}')
 
     def controller_message(self, run_id: str, topic: str) -> Verdict:
@@ -542,6 +545,8 @@ class RunMembership:
         self.report = ''
         if self.run_id is None:
             return Verdict.UNDECIDED
+        if run_id == self.run_id:
+            return Verdict.OURS
         return self._judge(run_id, f'a controller of another run (id {_shown(run_id)}) publishes on {topic}')
 
     def _judge(self, run_id: str, what: str) -> Verdict:
