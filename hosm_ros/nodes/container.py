@@ -115,7 +115,10 @@ def parse(argv: Sequence[str]) -> Command:
     parser.add_argument('--report', type=Path, metavar='FILE',
                         help='append "NAME CODE HOW" to FILE when a node ends, HOW: configuration (refused), finished '
                              '(by itself) or stopped (for hosm launch --composed)')
-    own = remove_ros_args(list(argv))
+    try:
+        own = remove_ros_args(list(argv))
+    except RuntimeError as exc:   # rcl's (RCLError): an unreadable params file, a bad remap; one line
+        parser.error(' '.join(str(exc).split(', at ')[0].split()))
     options = parser.parse_args(own)
     try:
         nodes = tuple(parse_node(text) for text in options.node)
