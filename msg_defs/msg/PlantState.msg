@@ -23,3 +23,7 @@ float64[] disturbance         # disturbances in force over the last period
 uint64 commands_missed        # realtime: periods in which the command for the step had not arrived
 uint64 commands_late          # realtime: commands that arrived after their step had passed
 uint64 commands_rejected      # commands refused (non-finite or wrong size); the previous input was held
+
+# Timing (appended: bags recorded before it have no such field; readers take it as unknown)
+float64 lateness              # realtime: wall-clock seconds by which this state was published after it
+                              # was due (start + step * dt); lockstep: 0

@@ -25,7 +25,7 @@ def state(store, k: int, theta: float):
         header=header, step=k, plant='motor', mode='lockstep', run_id='unit', final=False,
         state_names=['theta'], state=np.array([theta]), output_names=['theta'], output=np.array([theta]),
         input_names=['voltage'], input=np.array([0.0]), disturbance_names=[], disturbance=np.array([]),
-        commands_missed=0, commands_late=0, commands_rejected=0)
+        commands_missed=0, commands_late=0, commands_rejected=0, lateness=0.0)
 
 
 def status(store, k: int, ref: float, err: float):

@@ -43,7 +43,7 @@ def _messages(store, k: int) -> dict[str, object]:
             state_names=['theta', 'omega'], state=np.array([0.1 * k, -0.5]), output_names=['theta', 'omega'],
             output=np.array([0.1 * k, 1e-300]), input_names=['voltage'], input=np.array([np.pi * k]),
             disturbance_names=['load_torque'], disturbance=np.array([0.0]), commands_missed=k, commands_late=2 * k,
-            commands_rejected=2**40 + k),
+            commands_rejected=2**40 + k, lateness=1e-4 * k),
         '/khan/status': t[STATUS](
             header=_header(store, k), step=k, controller='khan', algorithm='khan', run_id='r', active=k % 2 == 0,
             channels=['theta'], reference=np.array([1.0]), error=np.array([0.1 * k - 1.0]),

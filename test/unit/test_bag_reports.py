@@ -60,7 +60,7 @@ def _state(store, k: int, theta: float):
         header=_header(store, k * 1_000_000), step=k, plant='motor', mode='lockstep', run_id='r', final=False,
         state_names=['theta'], state=np.array([theta]), output_names=['theta'], output=np.array([theta]),
         input_names=['voltage'], input=np.array([0.1]), disturbance_names=[], disturbance=np.array([]),
-        commands_missed=0, commands_late=0, commands_rejected=0)
+        commands_missed=0, commands_late=0, commands_rejected=0, lateness=0.0)
 
 
 def _status(store, k: int, theta: float):
