@@ -1,72 +1,133 @@
-"""Lockstep closed-loop throughput between separate processes over DDS.
+"""Issue 13's table: the lockstep closed loop's rate against a naive rclpy ping-pong.
 
-Runs the motor_position scenario (plant, controller and, optionally, the recorder as three
-processes) for a few seconds of sim time with each executor, then motor_switching (plant, two
-supervised controllers, the supervisor, the recorder), each recorded run also with a recorder
-that leaves out plant/signals (the plant then does not publish it), and prints plant steps per
-second of wall clock, as ratios to the first row (the Python SingleThreadedExecutor without
-recording) and to a naive rclpy ping-pong measured in the same run (bench/pingpong.py).
-Each run gets its own ROS_DOMAIN_ID. Usage: python bench/bench_lockstep.py [sim_s]
+Rows: the naive ping-pong (bench/pingpong.py, the baseline); ``motor_position`` without the
+recorder (plant + controller) and with it; ``motor_switching`` (the demo: supervisor, two
+controllers, recorder). Each scenario runs in the separate-process mode (``hosm launch``: a
+process per node) and in the composed mode (``hosm launch --composed``: every node in one
+process), when ``hosm launch --help`` offers it; otherwise the output says the composed rows
+are left out. With ``--executors`` a row more: ``motor_position`` unrecorded with rclpy's
+Python ``SingleThreadedExecutor`` (``HOSM_EXECUTOR=single``) instead of the C++ events
+executor the nodes use.
+
+The runs go in rounds: each round the ping-pong, then every case once, so that a change of the
+machine's load (it is shared) falls on every row alike. A run's rate is the plant's own count,
+steps over the wall time from its first step to its last (its final log line), so start-up,
+discovery and shutdown are left out. Printed: min / median / max of the rounds, the median's
+ratio to the ping-pong's median of the same command, the load average before and after.
+Each run is on a ROS domain of its own (``hosm launch --domain auto``; the ping-pong claims
+one as a launch does). Usage: ``python bench/bench_lockstep.py [--duration S] [--repeats N]
+[--executors]``.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import random
 import re
+import statistics
 import subprocess
 import sys
 import tempfile
+import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import pingpong   # bench/ is this script's folder
+
+#: The plant's last line: ``run complete: N steps, ... (R steps/s); ...``.
+RATE = re.compile(r'run complete: .*\(([0-9]+) steps/s\)')
+SEPARATE, COMPOSED = 'separate processes', 'composed (one process)'
+
+
+@dataclass(frozen=True)
+class Case:
+    """One row of the table: a scenario, how it is run, the ``hosm launch`` options that say so."""
+
+    label: str
+    scenario: str
+    mode: str
+    options: tuple[str, ...] = ()
+    env: tuple[tuple[str, str], ...] = ()
+
+
+def cases(composed: bool, executors: bool) -> list[Case]:
+    """The table's rows, in the issue's order; composed ones only where ``--composed`` exists."""
+    loops = [('motor_position, no recorder (plant + controller)', 'motor_position', ('--no-record',)),
+             ('motor_position, recorded', 'motor_position', ()),
+             ('motor_switching (supervisor, 2 controllers, recorder)', 'motor_switching', ())]
+    rows = []
+    for label, scenario, options in loops:
+        rows.append(Case(label, scenario, SEPARATE, options))
+        if composed:
+            rows.append(Case(label, scenario, COMPOSED, (*options, '--composed')))
+    if executors:
+        rows.insert(1, Case('motor_position, no recorder, Python executor', 'motor_position', SEPARATE,
+                            ('--no-record',), (('HOSM_EXECUTOR', 'single'),)))
+    return rows
 
 
 def hosm() -> str:
     return str(Path(sys.prefix) / 'bin' / 'hosm')
 
 
-def run(executor: str, record: bool, duration: float, domain: int, scenario: str = 'motor_position',
-        *options: str) -> float:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               FASTDDS_BUILTIN_TRANSPORTS='UDPv4', HOSM_EXECUTOR=executor)
+def offers_composed() -> bool:
+    """Whether this ``hosm launch`` has the composed mode (being built when this bench was)."""
+    helped = subprocess.run([hosm(), 'launch', '--help'], capture_output=True, text=True, timeout=60)
+    return '--composed' in helped.stdout
+
+
+def run(case: Case, duration: float) -> float:
+    """The plant's steps per second in one lockstep run of ``case``."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randrange(1, 100)), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               FASTDDS_BUILTIN_TRANSPORTS='UDPv4', **dict(case.env))
     with tempfile.TemporaryDirectory() as tmp:
-        args = [hosm(), 'launch', scenario, '--duration', str(duration), '--timeout', '300',
-                '--bag', str(Path(tmp) / 'bag'), '--no-summary']
-        if not record:
-            args.append('--no-record')
-        args += options
-        out = subprocess.run(args, env=env, capture_output=True, text=True, timeout=600)
-    match = re.search(r'\(([0-9]+) steps/s\)', out.stdout + out.stderr)
+        args = [hosm(), 'launch', case.scenario, '--mode', 'lockstep', '--duration', f'{duration:g}',
+                '--timeout', '300', '--bag', str(Path(tmp) / 'bag'), '--no-summary', *case.options]
+        out = subprocess.run(args, env=env, capture_output=True, text=True, timeout=600, stdin=subprocess.DEVNULL)
+    match = RATE.search(out.stdout + out.stderr)
     if out.returncode != 0 or not match:
-        raise SystemExit(f'run failed ({executor}, record={record}):\n{out.stderr[-2000:]}')
+        raise SystemExit(f'{case.label} ({case.mode}) failed ({out.returncode}):\n{(out.stdout + out.stderr)[-3000:]}')
     return float(match.group(1))
 
 
+def spread(values: list[float]) -> str:
+    low, mid, high = min(values), statistics.median(values), max(values)
+    return f'{low:,.0f} / {mid:,.0f} / {high:,.0f}'
+
+
 def main() -> int:
-    duration = float(sys.argv[1]) if len(sys.argv) > 1 else 5.0
-    domain = random.randrange(1, 150)
-    rows = []
-    # the plant publishes plant/signals only while somebody listens: a recorder that leaves the
-    # topic out shows what the named signals cost the loop
-    unnamed = ('--set', 'recorder:exclude_regex=/plant/signals')
-    cases = [('motor_position', 'single', 'no', ()), ('motor_position', 'events', 'no', ()),
-             ('motor_position', 'single', 'yes', ()), ('motor_position', 'events', 'yes', ()),
-             ('motor_position', 'events', 'unnamed', unnamed),
-             ('motor_switching', 'events', 'yes', ()), ('motor_switching', 'events', 'unnamed', unnamed)]
-    naive = pingpong.measure(duration, domain + len(cases))
-    for i, (scenario, executor, record, options) in enumerate(cases):
-        rate = run(executor, record != 'no', duration, domain + i, scenario, *options)
-        rows.append((scenario, executor, record, rate))
-    base = rows[0][3]
-    print(f'lockstep, dt = 1 ms, {duration:g} s of sim time, {os.cpu_count()} cores, load average '
-          f'{os.getloadavg()[0]:.2f}; recorder "unnamed": everything but plant/signals')
-    print(f'naive rclpy ping-pong (bench/pingpong.py): {naive:.0f} round trips/s')
-    print(f'{"scenario":<17}{"executor":<10}{"recorder":<10}{"steps/s":>10}{"x real time":>13}{"ratio":>8}'
-          f'{"x ping-pong":>13}')
-    for scenario, executor, record, rate in rows:
-        print(f'{scenario:<17}{executor:<10}{record:<10}{rate:>10.0f}{rate / 1000:>13.2f}{rate / base:>8.2f}'
-              f'{rate / naive:>13.2f}')
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--duration', type=float, default=5.0,
+                        help='sim seconds of each run and wall seconds of each ping-pong (default 5)')
+    parser.add_argument('--repeats', type=int, default=3, help='rounds: runs of each row (default 3)')
+    parser.add_argument('--executors', action='store_true', help='add motor_position with the Python executor')
+    args = parser.parse_args()
+    if args.duration <= 0 or args.repeats < 1:
+        parser.error('--duration must be > 0 and --repeats >= 1')
+    composed = offers_composed()
+    rows = cases(composed, args.executors)
+    load_before, started = os.getloadavg(), time.monotonic()
+    naive: list[float] = []
+    rates: dict[Case, list[float]] = {case: [] for case in rows}
+    for _ in range(args.repeats):
+        naive.append(pingpong.measure(args.duration))
+        for case in rows:
+            rates[case].append(run(case, args.duration))
+    load_after = os.getloadavg()
+    base = statistics.median(naive)
+    print(f'lockstep, dt = 1 ms, {args.duration:g} s of sim time a run ({args.duration:g} s of ping-pong), '
+          f'{args.repeats} rounds, {os.cpu_count()} cores, {time.monotonic() - started:.0f} s; load average '
+          f'(1, 5, 15 min) before {", ".join(f"{v:.2f}" for v in load_before)}, '
+          f'after {", ".join(f"{v:.2f}" for v in load_after)}')
+    if not composed:
+        print('composed mode: rows left out (hosm launch --help does not offer --composed)')
+    print()
+    print('| loop | mode | steps/s (min / median / max) | x naive ping-pong (medians) |')
+    print('| --- | --- | --- | --- |')
+    print(f'| naive rclpy ping-pong (bench/pingpong.py) | two processes | {spread(naive)} round trips/s | 1 |')
+    for case in rows:
+        print(f'| {case.label} | {case.mode} | {spread(rates[case])} | {statistics.median(rates[case]) / base:.2f} |')
     return 0
 
 

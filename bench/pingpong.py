@@ -86,9 +86,18 @@ def _role(role: str, seconds: float, size: int) -> int:
 
 
 def measure(seconds: float = 5.0, domain: int | None = None) -> float:
-    """Round trips per second of the naive ping-pong, run now on its own ROS domain."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain if domain is not None else random.randrange(150, 200)),
-               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', FASTDDS_BUILTIN_TRANSPORTS='UDPv4')
+    """Round trips per second of the naive ping-pong, run now on ROS domain ``domain``; without
+    one, on a domain nobody else on this machine uses, claimed for the run as ``hosm launch``
+    claims its own (so that no test or launch started meanwhile joins it)."""
+    if domain is None:
+        from hosm_ros.domain import claim_free
+        claim = claim_free(random.randrange(1, 100))
+        try:
+            return measure(seconds, claim.domain)
+        finally:
+            claim.release()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               FASTDDS_BUILTIN_TRANSPORTS='UDPv4')
     state, command = _sizes()
     me = [sys.executable, __file__]
     pong = subprocess.Popen(me + ['pong', str(seconds), str(command)], env=env)
