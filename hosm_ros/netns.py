@@ -19,7 +19,6 @@ No ROS import here.
 
 from __future__ import annotations
 
-import dataclasses
 import ipaddress
 import itertools
 import json
@@ -29,7 +28,7 @@ import subprocess
 import sys
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from hosm_ros.cli.launch import Run, _terminate_with_parent
@@ -174,7 +173,7 @@ def namespace_pair(subnet: str = DEFAULT_SUBNET) -> Iterator[NamespacePair]:
     if len(hosts_on) < 2:
         msg = f'subnet {subnet} has fewer than two host addresses'
         raise NamespaceError(msg)
-    tag = f'{os.getpid()}{next(_PAIRS)}'
+    tag = f'{os.getpid()}n{next(_PAIRS)}'   # the n: pid 12 pair 34 is not pid 123 pair 4
     names, links = (f'hosm{tag}a', f'hosm{tag}b'), (f'hv{tag}a', f'hv{tag}b')   # links: <= 15 chars
     pair = NamespacePair(*(Host(n, link, str(addr)) for n, link, addr in zip(names, links, hosts_on, strict=True)),
                          subnet=str(net))
@@ -272,7 +271,7 @@ def split_run(scenario: str, bag: Path, env: Mapping[str, str], pair: NamespaceP
     pdir = params_dir()
     scn = scenario_mod.load(scenario_mod.find(scenario, pdir), pdir)
     if duration is not None:
-        scn = dataclasses.replace(scn, duration=duration)
+        scn = replace(scn, duration=duration)
     names = [node.name for node in scn.nodes] + ['recorder']
     if pair is None:
         placement = {name: ((), env) for name in names}
