@@ -1,4 +1,5 @@
-"""A whole scenario over real DDS: separate processes, lockstep, recorded, read back."""
+"""A whole scenario over real DDS, lockstep, recorded, read back: once as separate processes, once
+composed (every node in one process), the two records identical."""
 
 from __future__ import annotations
 
@@ -28,9 +29,13 @@ DETERMINISTIC = ('/plant/state', '/plant/signals', '/plant/command', '/controlle
 PROGRESS = 0.01     # s (wall) between the plant's progress lines: several even on a fast machine
 
 
-def launch(bag: Path, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+MODES = ('separate', 'composed')
+
+
+def launch(bag: Path, env: dict[str, str], *options: str) -> subprocess.CompletedProcess[str]:
     result = hosm('launch', 'motor_position', '--duration', str(DURATION), '--bag', str(bag),
-                  '--timeout', '120', '--set', f'motor_plant:progress_period={PROGRESS}', env=env, timeout=180)
+                  '--timeout', '120', '--set', f'motor_plant:progress_period={PROGRESS}', *options, env=env,
+                  timeout=180)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     assert 'Traceback' not in result.stdout + result.stderr
     return result
@@ -51,15 +56,16 @@ def raw_messages(bag: Path) -> dict[str, list[bytes]]:
 
 @pytest.fixture(scope='module')
 def two_runs(tmp_path_factory, request):
-    """Two runs of the same scenario, each on its own domain."""
+    """Two runs of the same scenario, each on its own domain: one process per node, then every
+    node in one process (``--composed``); the tests of one bag read each."""
     from conftest import _DOMAINS  # noqa: PLC0415
     import os
     bags = []
-    for name in ('a', 'b'):
+    for name in MODES:
         env = dict(os.environ, ROS_DOMAIN_ID=str(1 + next(_DOMAINS) % 200),
                    ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', FASTDDS_BUILTIN_TRANSPORTS='UDPv4')
         bag = tmp_path_factory.mktemp('runs') / name
-        result = launch(bag, env)
+        result = launch(bag, env, *(['--composed'] if name == 'composed' else []))
         bags.append((bag, result))
     return bags
 
@@ -78,8 +84,9 @@ def test_bag_has_every_topic_with_its_type(two_runs):
     assert f'bag: {bag}' in result.stdout
 
 
-def test_counts_match_the_steps(two_runs):
-    bag, _ = two_runs[0]
+@pytest.mark.parametrize('mode', MODES)
+def test_counts_match_the_steps(two_runs, mode):
+    bag, _ = two_runs[MODES.index(mode)]
     steps: dict[str, list[int]] = {}
     finals = []
     with AnyReader([bag]) as reader:
@@ -97,6 +104,7 @@ def test_counts_match_the_steps(two_runs):
 
 
 def test_two_lockstep_runs_record_identical_contents(two_runs):
+    """The separate and the composed run: the same bytes of every deterministic message."""
     (a, _), (b, _) = two_runs
     ra, rb = raw_messages(a), raw_messages(b)
     for topic in DETERMINISTIC:
@@ -104,8 +112,9 @@ def test_two_lockstep_runs_record_identical_contents(two_runs):
         assert ra[topic] == rb[topic], topic
 
 
-def test_metadata_is_version_9_mcap_with_offered_qos(two_runs):
-    bag, _ = two_runs[0]
+@pytest.mark.parametrize('mode', MODES)
+def test_metadata_is_version_9_mcap_with_offered_qos(two_runs, mode):
+    bag, _ = two_runs[MODES.index(mode)]
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert meta['version'] == 9
     assert meta['storage_identifier'] == 'mcap'
@@ -144,9 +153,10 @@ def test_an_independent_mcap_reader_decodes_from_the_embedded_schemas(two_runs):
     assert named == outputs, 'the signals by name, decoded from the embedded schema alone'
 
 
-def test_the_plant_says_how_far_the_run_is(two_runs):
+@pytest.mark.parametrize('mode', MODES)
+def test_the_plant_says_how_far_the_run_is(two_runs, mode):
     import re
-    _, result = two_runs[0]
+    _, result = two_runs[MODES.index(mode)]
     lines = re.findall(r'progress: t = ([0-9.e+-]+) s of 1 s \(([0-9]+) %\), step ([0-9]+), ([0-9]+) steps/s',
                        result.stdout + result.stderr)
     assert lines, (result.stdout + result.stderr)[-3000:]
@@ -209,3 +219,13 @@ def test_launch_refuses_a_bad_override_and_promotes_integers(ros_env, tmp_path):
     ok = hosm('launch', 'motor_position', '--duration', '0.1', '--bag', str(tmp_path / 'b'), '--timeout', '60',
               '--set', 'controller:k=1', '--set', 'controller:surfaces=[4*e + omega]', env=ros_env, timeout=90)
     assert ok.returncode == 0, ok.stderr[-2000:]
+
+
+def test_a_composed_launch_names_the_node_it_refuses(ros_env):
+    bad = hosm('launch', 'motor_position', '--duration', '0.1', '--no-record', '--timeout', '60', '--composed',
+               '--set', 'controller:k=abc', env=ros_env, timeout=90)
+    assert bad.returncode == 1
+    assert '[container] error: controller: invalid parameters for controller: k must be a number' in bad.stderr, \
+        bad.stderr
+    assert 'hosm launch: controller exited early with code 2' in bad.stdout, bad.stdout
+    assert 'Traceback' not in bad.stdout + bad.stderr
