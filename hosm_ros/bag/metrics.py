@@ -30,6 +30,14 @@ over samples times the sample time, as the signals are held):
 - bump (switch segments): ``|u(k0) - u(k0 - 1)|``, the new controller's first command against
   the command that drove the plant in the step before;
 - saturated samples: steps where the applied input differs from the commanded one.
+
+A realtime run also gets its :class:`Timing` (:func:`timing`), from the plant's states: the
+command counters of the last state (missed, late, rejected) and the percentiles of
+``PlantState.lateness`` (the wall-clock seconds by which each state was published after it was
+due) over the states from step 1 on (state 0 is published before the wall clock starts; its
+lateness is 0 by definition), with the count of states more than one period late (``overruns``:
+the next state was due before this one went out). Percentiles are numpy's default (linear
+interpolation between the order statistics).
 """
 
 from __future__ import annotations
@@ -39,7 +47,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from hosm_ros.bag.run_data import Run
+from hosm_ros.bag.run_data import PlantTrace, Run
 
 NAN = float('nan')
 
@@ -225,3 +233,73 @@ def fmt(value: object) -> str:
         return str(value)
     v = float(value)  # type: ignore[arg-type]
     return '-' if math.isnan(v) else f'{v:.4g}'
+
+
+#: The lateness percentiles a :class:`Timing` reports.
+LATENESS_PERCENTILES = (50, 90, 99)
+
+
+@dataclass(frozen=True)
+class Timing:
+    """How a realtime run kept the wall clock, from its plant's states (seconds)."""
+
+    states: int                 # states after the loop closed (step >= 1), the percentiles' sample
+    dt: float
+    commands_missed: int        # periods whose command had not come by their due time
+    commands_late: int          # commands that came after their period had passed
+    commands_rejected: int
+    overruns: int               # states published more than one period after they were due
+    lateness_p50: float
+    lateness_p90: float
+    lateness_p99: float
+    lateness_max: float
+
+    @property
+    def recorded(self) -> bool:
+        """Whether the bag holds the lateness (bags from before the field do not)."""
+        return not math.isnan(self.lateness_max)
+
+    def as_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+def timing(run: Run) -> Timing | None:
+    """The :class:`Timing` of a realtime run; None for a lockstep run or one without plant states.
+
+    A bag recorded before ``PlantState.lateness`` existed has NaN lateness (the reader's
+    placeholder): the counters are reported, the percentiles are NaN and ``recorded`` is False.
+    """
+    plant = run.plant
+    if plant is None or not len(plant.step) or plant.mode != 'realtime':
+        return None
+    return plant_timing(plant, run.dt)
+
+
+def plant_timing(plant: PlantTrace, dt: float) -> Timing:
+    """:class:`Timing` of a realtime plant trace with sample time ``dt``."""
+    lateness = np.asarray(plant.lateness, dtype=float)
+    if len(lateness) != len(plant.step):        # a trace built without it
+        lateness = np.full(len(plant.step), NAN)
+    lateness = lateness[np.asarray(plant.step) >= 1]
+    missed, late, rejected = (int(v) for v in plant.counters[-1])
+    if len(lateness) and np.all(np.isfinite(lateness)):
+        p50, p90, p99 = (float(v) for v in np.percentile(lateness, LATENESS_PERCENTILES))
+        worst, overruns = float(np.max(lateness)), int(np.count_nonzero(lateness > dt))
+    else:
+        p50 = p90 = p99 = worst = NAN
+        overruns = 0
+    return Timing(len(lateness), dt, missed, late, rejected, overruns, p50, p90, p99, worst)
+
+
+def format_timing(t: Timing) -> str:
+    """One paragraph: the counters and the lateness percentiles in milliseconds."""
+    counts = (f'realtime, {t.states} states at dt = {t.dt * 1e3:g} ms: commands missed {t.commands_missed}, '
+              f'late {t.commands_late}, rejected {t.commands_rejected}')
+    if not t.states:
+        return counts + '\nlateness: no state after step 0 (the loop never closed)'
+    if not t.recorded:
+        return counts + '\nlateness: not in this bag (its PlantState has no lateness field: recorded before it existed)'
+    ms = ', '.join(f'p{q} {v * 1e3:.3f}' for q, v in zip(LATENESS_PERCENTILES,
+                                                          (t.lateness_p50, t.lateness_p90, t.lateness_p99)))
+    return (counts + f'\nlateness [ms] (state published after it was due): {ms}, max {t.lateness_max * 1e3:.3f}; '
+            f'{t.overruns} states more than a period late')

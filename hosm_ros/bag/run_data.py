@@ -42,6 +42,10 @@ class PlantTrace:
     state_names: tuple[str, ...]
     state: np.ndarray
     counters: np.ndarray        # steps x (commands missed, late, rejected)
+    mode: str = ''              # lockstep | realtime, as the plant said
+    #: wall-clock seconds each state was published after it was due; NaN where the bag's
+    #: PlantState has no such field (recorded before it was added)
+    lateness: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 @dataclass
@@ -271,7 +275,8 @@ def _plant(rows: list) -> PlantTrace | None:
         np.array([m.output for m in msgs], dtype=float), tuple(first.input_names),
         np.array([m.input for m in msgs], dtype=float), tuple(first.state_names),
         np.array([m.state for m in msgs], dtype=float),
-        np.array([(m.commands_missed, m.commands_late, m.commands_rejected) for m in msgs], dtype=np.int64))
+        np.array([(m.commands_missed, m.commands_late, m.commands_rejected) for m in msgs], dtype=np.int64),
+        first.mode, np.array([getattr(m, 'lateness', np.nan) for m in msgs], dtype=float))
 
 
 def _controllers(rows: dict[str, list]) -> dict[str, ControllerTrace]:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hosm_ros.bag.metrics import Timing, timing
 from hosm_ros.bag.run_data import load, require_plant
 
 
@@ -35,6 +36,7 @@ class RunSummary:
     rejected: int = 0
     segments: dict[str, list[Segment]] = field(default_factory=dict)
     events: list = field(default_factory=list)       # the supervisor's switches and faults
+    timing: Timing | None = None                      # a realtime run's lateness (hosm_ros.bag.metrics)
 
 
 def summarize(path: str | Path) -> RunSummary:
@@ -48,6 +50,7 @@ def summarize(path: str | Path) -> RunSummary:
     summary.plant, summary.steps, summary.sim_time = p.plant, int(p.step[-1]), float(p.t[-1])
     summary.missed, summary.late, summary.rejected = (int(v) for v in p.counters[-1])
     summary.events = [e for e in run.events if e.kind in ('switch', 'fault', 'refused')]
+    summary.timing = timing(run)
     for name, c in run.controllers.items():
         n = c.reference.shape[1] if c.reference.ndim == 2 else 0
         summary.segments[name] = [
@@ -62,6 +65,10 @@ def format_summary(s: RunSummary) -> str:
              f'{s.commands} commands, peak |u| = {s.peak_u:.4g}']
     if s.missed or s.late or s.rejected:
         lines.append(f'commands missed {s.missed}, late {s.late}, rejected {s.rejected}')
+    if s.timing is not None and s.timing.recorded:
+        t = s.timing
+        lines.append(f'lateness of the states: p50 {t.lateness_p50 * 1e3:.3f} ms, p99 {t.lateness_p99 * 1e3:.3f} ms, '
+                     f'max {t.lateness_max * 1e3:.3f} ms ({t.overruns} more than a period late)')
     for controller, segments in s.segments.items():
         lines.append(f'{controller}: tracking error at the end of each set point')
         for seg in segments:

@@ -159,10 +159,13 @@ def _export(args: argparse.Namespace) -> int:
 def _metrics(args: argparse.Namespace) -> int:
     def text() -> str:
         from hosm_ros.bag import metrics
-        rows = _segments(args.bag, _load(args.bag), 'measure', args.band, args.hf_cutoff)
+        run = _load(args.bag)
+        rows = _segments(args.bag, run, 'measure', args.band, args.hf_cutoff)
+        timing = metrics.timing(run)        # realtime runs only
         if args.csv:
-            _write_metrics_csv(rows, Path(args.csv))
-        return metrics.format_table(rows, f'metrics of {args.bag}')
+            _write_metrics_csv(rows, Path(args.csv), timing.as_dict() if timing else {})
+        table = metrics.format_table(rows, f'metrics of {args.bag}')
+        return table + '\n' + metrics.format_timing(timing) if timing else table
     return _report(text, args)
 
 
@@ -177,13 +180,14 @@ def _segments(path: str, run, what: str, band: float = 0.02, hf_cutoff: float = 
     return rows
 
 
-def _write_metrics_csv(rows, path: Path) -> None:
+def _write_metrics_csv(rows, path: Path, run_columns: dict[str, object]) -> None:
+    """One row per segment; ``run_columns`` (a realtime run's timing) repeated on every row."""
     import csv
     with path.open('w', newline='') as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0].as_dict()))
+        writer = csv.DictWriter(f, fieldnames=[*rows[0].as_dict(), *run_columns])
         writer.writeheader()
         for row in rows:
-            writer.writerow(row.as_dict())
+            writer.writerow({**row.as_dict(), **run_columns})
 
 
 def _compare(args: argparse.Namespace) -> int:
