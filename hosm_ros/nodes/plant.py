@@ -24,8 +24,23 @@ does not come within ``stall_timeout`` ends with that reason (exit code 3).
   step k has arrived. Reliable delivery makes a resend unnecessary except for a reader that
   joins late: an unanswered state is published again when a new state subscriber appears, or
   after ``resend_period``.
-- ``realtime``: a wall-clock timer steps the plant every ``dt`` with the last command held;
-  periods without a fresh command and commands that come too late are counted.
+- ``realtime``: the plant keeps the wall clock from the moment the command for step 0 arrives:
+  state k is due at ``start + k dt`` on the monotonic clock (``start`` one period before that
+  command came, so that state 1 is due at once), with the last command held. A stepping thread
+  of the node's own sleeps until each due time (an absolute deadline, not a periodic rclpy
+  timer: a 1 kHz rclpy timer here falls behind by whole periods, see bench/bench_realtime.py)
+  and publishes; the step itself is integrated as soon as its command arrives (in the
+  subscription's callback), so that at the due time only the publish is left. A period whose
+  command has not arrived by its due time is integrated then with the last command held
+  (``commands_missed``); a command that comes after its period has passed is counted
+  (``commands_late``) and held from then on. Every state carries its ``lateness``: the
+  wall-clock seconds by which it was published after its due time (taken just before the
+  publish call; lockstep: 0). With ``HOSM_RT_PRIORITY`` (see ``hosm_ros.realtime``) the
+  stepping thread runs under ``SCHED_FIFO`` too: threads inherit the policy of the process.
+
+What a state costs on the critical path: the reused PlantState (its constant fields, the names,
+the run id, set once) gets the step's values and goes out first; ``/clock`` and ``plant/signals``
+follow it, then the bookkeeping (progress, subscriber counts).
 """
 
 from __future__ import annotations
@@ -33,14 +48,15 @@ from __future__ import annotations
 import array
 import dataclasses
 import importlib
+import threading
 import time
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
+from rclpy.executors import Executor
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from hosm_msgs.msg import ControlCommand, PlantState
@@ -92,12 +108,14 @@ NODE_SCHEMA = Schema.from_dataclass(PlantNodeSettings)
 #: the ack), then stays up briefly for readers that matched late.
 ACK_TIMEOUT = 0.5
 LINGER = 0.25
+#: Wall-clock seconds between the node's housekeeping ticks (start gate, resends, stall, graph
+#: checks; the steps themselves never wait for it). A choice: 50 checks a second are plenty
+#: for things that happen on a human time scale.
+TICK = 0.02
+#: Longest sleep of the realtime stepping thread before it looks whether it must stop (a choice:
+#: a node asked to stop waits at most this long for the thread).
+STEPPER_POLL = 0.05
 SIM_SCHEMA = Schema.from_dataclass(SimulationSettings)
-
-
-def stamp(k: int, dt: float) -> Time:
-    ns = round(k * dt * 1e9)
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def _doubles(values: np.ndarray) -> array.array:
@@ -144,9 +162,20 @@ class PlantNode(HosmNode):
         # the same state by name, for viewers (published only while somebody listens)
         signals_type = getattr(importlib.import_module('hosm_msgs.msg'), message_name(self.settings.model))
         self._signals_pub = self.create_publisher(signals_type, SIGNALS_TOPIC, DATA_QOS)
-        self._signals = signals_type()
         self._signal_fields = signal_fields(model_type)
         self._clock_pub = self.create_publisher(ClockMsg, CLOCK_TOPIC, DATA_QOS)
+        # the messages of every step, built once: each step sets only what changes
+        self._state_msg = PlantState(plant=model.name, mode=self.settings.mode, run_id=self.run_id,
+                                     state_names=self._names[0], output_names=self._names[1],
+                                     input_names=self._names[2], disturbance_names=self._names[3])
+        self._clock_msg = ClockMsg(clock=self._state_msg.header.stamp)       # the same Time object
+        self._signals = signals_type(header=self._state_msg.header, run_id=self.run_id)
+        # realtime: the stepping thread and the subscription's callback share the simulation
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._stepper: threading.Thread | None = None
+        self._pending = False              # realtime: the next state is integrated, not yet published
+        self._final_published = False
         self.create_subscription(ControlCommand, COMMAND_TOPIC, self._on_command, DATA_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.started = False
@@ -155,7 +184,7 @@ class PlantNode(HosmNode):
         self._readers_at_publish = 0
         self._finished_at: float | None = None
         self._held_u = self.sim.u
-        self._held_step = -1
+        self._due_step = 1                 # realtime: the step of the next state to publish
         self._clock_start: float | None = None
         self._awaiting_since = time.monotonic()
         self._gate = StartGate({}, self._awaiting_since)
@@ -163,28 +192,32 @@ class PlantNode(HosmNode):
         self._ending = ''
         self._graph_checked_at = 0.0
         self._graph_reported: set[str] = set()
-        if self.settings.mode == 'lockstep':
-            self.create_timer(0.02, self._lockstep_tick, clock=steady)
-        else:
-            self.create_timer(self.dt, self._realtime_tick, clock=steady)
+        self.create_timer(TICK, self._tick, clock=steady)
         self.get_logger().info(
             f'{model.name} plant, {self.settings.mode}, dt={self.dt:g} s, run {self.run_id}, '
             f'waiting for {self.settings.required_subscribers} subscriber(s)'
             + (f' ({", ".join(self.settings.required_readers)})' if self.settings.required_readers else ''))
 
     # -- parameters -------------------------------------------------------------------
+    # (under the lock: in realtime the stepping thread may be integrating a step)
     def _settings_changed(self, changes: dict[str, Any]) -> None:
-        self.settings = dataclasses.replace(self.settings, **changes)
+        with self._lock:
+            self.settings = dataclasses.replace(self.settings, **changes)
 
     def _model_changed(self, changes: dict[str, Any]) -> None:
         params = self._model_schema.build(self._params_type, self._model_params.values)
-        self.sim.model = type(self.sim.model)(params)
+        with self._lock:
+            self.sim.model = type(self.sim.model)(params)
 
     def _sim_changed(self, changes: dict[str, Any]) -> None:
-        self.sim.configure(SIM_SCHEMA.build(SimulationSettings, self._sim_params.values))
+        settings = SIM_SCHEMA.build(SimulationSettings, self._sim_params.values)
+        with self._lock:
+            self.sim.configure(settings)
 
     def _disturbance_changed(self, changes: dict[str, Any]) -> None:
-        self._schedule = DisturbanceSchedule(type(self.sim.model), self._disturbances.values)
+        schedule = DisturbanceSchedule(type(self.sim.model), self._disturbances.values)
+        with self._lock:
+            self._schedule = schedule
 
     # -- stepping ---------------------------------------------------------------------
     def _ready(self) -> bool:
@@ -233,31 +266,39 @@ class PlantNode(HosmNode):
         """One period with ``u`` held and the disturbances in force over it."""
         self.sim.step(u, self._schedule.at(self.sim.t))
 
-    def _publish_state(self) -> None:
-        model, sim = self.sim.model, self.sim
-        t = stamp(sim.k, self.dt)
-        self._clock_pub.publish(ClockMsg(clock=t))
-        msg = PlantState()
-        msg.header.stamp = t
+    def _fill_state(self) -> None:
+        """The simulation's current state into the reused PlantState: the fields that change."""
+        sim, msg = self.sim, self._state_msg
+        t = msg.header.stamp                    # also the /clock message's and plant/signals' stamp
+        t.sec, t.nanosec = divmod(round(sim.k * self.dt * 1e9), 1_000_000_000)
         msg.step = sim.k
-        msg.plant = model.name
-        msg.mode = self.settings.mode
-        msg.run_id = self.run_id
         msg.final = self._is_final()
-        msg.state_names, msg.output_names, msg.input_names, msg.disturbance_names = self._names
         msg.state, msg.output = _doubles(sim.x), _doubles(sim.measure())
         msg.input, msg.disturbance = _doubles(sim.u), _doubles(sim.d)
+
+    def _send_state(self, lateness: float) -> bool:
+        """Publish the filled state (first: the controllers wait for it), then /clock and
+        plant/signals, then the bookkeeping; whether it was the final state."""
+        msg = self._state_msg
         msg.commands_missed, msg.commands_late, msg.commands_rejected = self.missed, self.late, self.rejected
-        self._state_msg = msg
+        msg.lateness = lateness
         self._state_pub.publish(msg)
+        self._clock_pub.publish(self._clock_msg)
         if self._signals_pub.get_subscription_count():
             self._publish_signals(msg)
         self._last_publish = self._awaiting_since = now = time.monotonic()
         self._readers_at_publish = self._state_pub.get_subscription_count()
         if msg.final:
-            self._finish()
+            self._final_published = True
         elif self.settings.progress_period and now - self._progress_at >= self.settings.progress_period:
             self._log_progress(now)
+        return msg.final
+
+    def _publish_state(self) -> None:
+        """Publish the current state at once (lockstep, and state 0); the final one ends the run."""
+        self._fill_state()
+        if self._send_state(0.0):
+            self._finish()
 
     def _log_progress(self, now: float) -> None:
         """How far the run is: sim time (of the duration), the rate since the last report, time to go."""
@@ -271,10 +312,11 @@ class PlantNode(HosmNode):
         self._progress_at, self._progress_step = now, self.sim.k
 
     def _publish_signals(self, state: PlantState) -> None:
-        """``state`` on plant/signals, each signal a field of the model's message."""
+        """``state`` on plant/signals, each signal a field of the model's message (its header and
+        run id are the state's own objects, set once)."""
         signals, groups = self._signals, {'state': state.state, 'output': state.output, 'input': state.input,
                                           'disturbance': state.disturbance}
-        signals.header, signals.step, signals.run_id = state.header, state.step, state.run_id
+        signals.step = state.step
         for field, group, index in self._signal_fields:
             setattr(signals, field, groups[group][index])
         self._signals_pub.publish(signals)
@@ -334,18 +376,19 @@ class PlantNode(HosmNode):
         self._publish_state()   # the same state again, final: readers and the bag see the end
         return True
 
-    def _lockstep_tick(self) -> None:
+    def _tick(self) -> None:
+        """Housekeeping every TICK: the start, resends and the stall of an unanswered state, the end."""
         if self._linger():
             return
         if not self.started:
             if self._ready():
-                self._start()
-        elif not self._stalled():
+                self._start()       # state 0 (realtime: the clock starts with its command)
+        elif self._clock_start is None and not self._stalled():
             self._resend_unanswered()
         self._check_graph()
 
     def _on_command(self, msg: ControlCommand) -> None:
-        if not self.started or self._finished_at is not None:
+        if not self.started or self._finished_at is not None or self._final_published:
             return
         if not self._runs.accept(msg.run_id):
             if self._runs.report:
@@ -353,42 +396,72 @@ class PlantNode(HosmNode):
                                         f'{self._runs.report}')
             return
         if self.settings.mode == 'realtime':
-            if self._clock_start is None:
-                if msg.step != 0:
-                    return
-                # The loop is closed: real time starts now, with step 0 on time.
-                self._clock_start = self._started_at = time.monotonic()
-            elif msg.step < self.sim.k:
-                self.late += 1
-            self._held_u, self._held_step = self._command_input(msg), msg.step
-            self._realtime_steps()
+            self._realtime_command(msg)
             return
         if msg.step != self.sim.k:
             return  # a duplicate answer to a state published again
         self._step(self._command_input(msg))
         self._publish_state()
 
-    def _realtime_steps(self) -> None:
-        """Integrate every period the wall clock has reached (late ticks skip none)."""
-        now = time.monotonic()
-        while self._finished_at is None and self._clock_start + self.sim.k * self.dt <= now:
-            if self._held_step != self.sim.k:
-                self.missed += 1
-            self._step(self._held_u)
-            self._publish_state()
+    # -- realtime ---------------------------------------------------------------------
+    def _realtime_command(self, msg: ControlCommand) -> None:
+        """Hold the command; the one for the period under way is integrated at once, its state
+        published by the stepping thread when due."""
+        with self._lock:
+            if self._final_published:
+                return
+            closing = self._clock_start is None
+            if closing and msg.step != 0:
+                return
+            current = self._due_step - 1        # the step of the last state published
+            if msg.step < current:
+                self.late += 1
+            self._held_u = self._command_input(msg)
+            if msg.step == current and not self._pending:
+                self._step(self._held_u)
+                self._fill_state()
+                self._pending = True
+            if closing:
+                # The loop is closed: real time starts now, state 1 due at once.
+                self._started_at = time.monotonic()
+                self._clock_start = self._started_at - self.dt
+                self._stepper = threading.Thread(target=self._realtime_loop, name=f'{self.get_name()} steps',
+                                                 daemon=True)
+                self._stepper.start()            # it takes the lock once this callback lets it go
 
-    def _realtime_tick(self) -> None:
-        if self._linger():
-            return
-        if not self.started:
-            if self._ready():
-                self._start()  # state 0; the clock starts with its command
-        elif self._clock_start is None:
-            if not self._stalled():
-                self._resend_unanswered()
-        else:
-            self._realtime_steps()
-        self._check_graph()
+    def _realtime_loop(self) -> None:
+        """The stepping thread: publish each state at its due time (integrating it then if its
+        command has not come), until the final state or a stop."""
+        while not self._stop.is_set():
+            due = self._clock_start + self._due_step * self.dt     # only this thread moves _due_step
+            wait = due - time.monotonic()
+            if wait > 0:
+                time.sleep(min(wait, STEPPER_POLL))
+                continue
+            with self._lock:
+                if not self._pending:
+                    self.missed += 1
+                    self._step(self._held_u)
+                    self._fill_state()
+                self._pending = False
+                self._due_step += 1
+                final = self._send_state(time.monotonic() - due)
+            if final:
+                self._finish()
+                return
+
+    def _stop_stepper(self) -> None:
+        self._stop.set()
+        stepper = self._stepper
+        if stepper is not None and stepper is not threading.current_thread():
+            stepper.join(timeout=2 * STEPPER_POLL + ACK_TIMEOUT * 3)
+
+    def on_stop(self, executor: Executor) -> None:
+        self._stop_stepper()
+
+    def destroy_node(self) -> None:
+        self._stop_stepper()
+        super().destroy_node()
 
 
 def _serve(executable: str, args: list[str] | None) -> int:
