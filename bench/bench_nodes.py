@@ -21,12 +21,14 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import math
 import os
 import pstats
 import random
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -138,13 +140,122 @@ def callback_costs(stats: pstats.Stats, steps: int) -> list[tuple[str, float, in
     return sorted(rows, key=lambda r: -r[1])
 
 
+def _alternating(cases: dict[str, Callable[[], object]], n: int, rounds: int = 5) -> dict[str, float]:
+    """Microseconds of CPU a call of each case, the least of ``rounds`` rounds of ``n`` calls each,
+    the cases taking turns (so that a load that comes and goes falls on all of them alike)."""
+    best = dict.fromkeys(cases, math.inf)
+    for _ in range(rounds):
+        for name, case in cases.items():
+            start = time.process_time()
+            for _ in range(n):
+                case()
+            best[name] = min(best[name], 1e6 * (time.process_time() - start) / n)
+    return best
+
+
+def levers(n: int = 3000) -> list[tuple[str, float, float, bool]]:
+    """The per-step pieces of issue 13 changed here, before (as the nodes did it until then,
+    rebuilt here) and after (the nodes' own code), each with the serialization a publish does:
+    (piece, us before, us after, the serialized bytes are the same)."""
+    import rclpy
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from hosm_msgs.msg import ControlCommand, ControllerStatus, PlantState
+    from hosm_ros.control.controller import Controller
+    from hosm_ros.nodes.controller import ControllerNode
+    from hosm_ros.nodes.supervisor import SupervisorNode
+
+    rclpy.init(args=[])
+    try:
+        node = ControllerNode('lever_controller', cli_args=['--ros-args', '-p', 'u0:=[0.21]', '-p', 'lam:=[0.294]',
+                                                            '-p', 'reference:=[1.0]'])
+        supervisor = SupervisorNode('lever_supervisor', cli_args=['--ros-args', '-p', 'controllers:=[a]'])
+    except BaseException:
+        rclpy.try_shutdown()
+        raise
+    state = PlantState(plant='motor', mode='lockstep', run_id='bench', step=7, output_names=['theta', 'omega'],
+                       output=[0.1, 0.2], input_names=['voltage'], input=[0.0])
+    state.header.stamp.nanosec = 7_000_000
+    node.get_logger().set_level(50)   # the law warns of nothing here; keep the output clean
+    controller: Controller = node.controller
+    result = controller.step(0.007, state.output, state.output_names)
+    sent: dict[str, list[bytes]] = {'old': [], 'new': []}
+
+    def old_compute() -> None:   # hosm_ros/nodes/controller.py before issue 13
+        command = ControlCommand(header=state.header, step=state.step, controller=node.get_name(),
+                                 run_id=state.run_id, input_names=list(state.input_names), input=list(result.u))
+        status = ControllerStatus()
+        status.header.stamp = state.header.stamp
+        status.step, status.controller, status.algorithm = state.step, node.get_name(), node.settings.algorithm
+        status.run_id, status.active, status.channels = state.run_id, True, controller.tracked_outputs
+        status.reference, status.error = list(result.reference), list(result.error)
+        status.sliding_variable, status.command = list(result.s), list(result.u)
+        internal = controller.internal()
+        status.internal_names, status.internal = list(internal), list(internal.values())
+        status.advisories = node._advisories
+        sent['old'] = [serialize_message(command), serialize_message(status)]
+
+    def new_compute() -> None:   # the node's own code, its publishers replaced by serialization
+        node._command_pub.publish = lambda m: sent['new'].append(serialize_message(m))
+        node._status_pub.publish = node._command_pub.publish
+        sent['new'] = []
+        node._active = True
+        node._publish(state, result)
+
+    command = deserialize_message(serialize_message(ControlCommand(
+        header=state.header, step=7, controller='a', run_id='bench', input_names=['voltage'], input=[0.5])),
+        ControlCommand)
+    supervisor.runs.run_id = 'bench'
+    forwarded: dict[str, bytes] = {}
+
+    def old_forward() -> None:   # hosm_ros/nodes/supervisor.py before issue 13
+        forwarded['old'] = serialize_message(ControlCommand(
+            header=command.header, step=7, controller=command.controller, run_id=supervisor.runs.run_id or '',
+            input_names=list(command.input_names), input=list(command.input)))
+
+    def new_forward() -> None:
+        supervisor._plant_pub.publish = lambda m: forwarded.__setitem__('new', serialize_message(m))
+        supervisor._forward(command, 7)
+
+    try:
+        times = _alternating({'old compute': old_compute, 'new compute': new_compute,
+                              'old forward': old_forward, 'new forward': new_forward}, n)
+    finally:
+        node.destroy_node()
+        supervisor.destroy_node()
+        rclpy.try_shutdown()
+    rows = [('controller: command + status, serialized', times['old compute'], times['new compute'],
+             sent['old'] == sent['new']),
+            ('supervisor: forwarded command, serialized', times['old forward'], times['new forward'],
+             forwarded['old'] == forwarded['new'])]
+    return rows + [recorder_lever(n)]
+
+
+def recorder_lever(n: int) -> tuple[str, float, float, bool]:
+    """BagWriter.write of a motor PlantState's size: mcap's add_message against the appender."""
+    from hosm_ros.bag.writer import BagWriter
+    data = bytes(range(256)) + bytes(80)
+    with tempfile.TemporaryDirectory() as tmp:
+        bags = {}
+        for name in ('old', 'new'):
+            bags[name] = BagWriter(Path(tmp) / name, compression='zstd')
+            bags[name].add_topic('/plant/state', 'hosm_msgs/msg/PlantState')
+        bags['old']._file._appender = None
+        stamps = {'old': 0, 'new': 0}
+
+        def write(name: str) -> None:
+            stamps[name] += 1_000_000
+            bags[name].write('/plant/state', stamps[name], data)
+
+        times = _alternating({'old': lambda: write('old'), 'new': lambda: write('new')}, 8 * n)
+        for bag in bags.values():
+            bag.close()
+    return 'recorder: one message written (zstd)', times['old'], times['new'], True
+
+
 def lockstep_rates(duration: float) -> list[tuple[str, float]]:
-    """Separate processes (hosm launch), EventsExecutor: the rates of the issue's table."""
-    domain = random.randrange(1, 150)
-    cases = [('motor_position', False), ('motor_position', True), ('motor_switching', True)]
-    return [(f'{scenario} {"recorded" if record else "unrecorded"}',
-             bench_lockstep.run('events', record, duration, domain + i, scenario)) for i, (scenario, record) in
-            enumerate(cases)]
+    """Separate processes (hosm launch), the rows of issue 13's table (bench/bench_lockstep.py)."""
+    return [(case.label, bench_lockstep.run(case, duration)) for case in bench_lockstep.cases(False, False)]
 
 
 def main() -> int:
@@ -155,11 +266,21 @@ def main() -> int:
     p.add_argument('--top', type=int, default=25, help='functions listed by own time (with --profile)')
     p.add_argument('--save', help='write the profile to this file (pstats format, for print_callees)')
     p.add_argument('--lockstep', action='store_true', help='also the separate-process lockstep rates')
+    p.add_argument('--levers', action='store_true', help='only the changed pieces of a step, before and after, '
+                   'in this process (CPU time, least of 5 alternating rounds): little affected by the load')
     args = p.parse_args()
+    if args.levers:
+        from hosm_ros.environment import prepare
+        prepare()
+        print(f'{"piece of a step":<46}{"before us":>10}{"after us":>10}{"ratio":>7}  same bytes  '
+              f'(load average {os.getloadavg()[0]:.2f})')
+        for name, before, after, same in levers():
+            print(f'{name:<46}{before:>10.1f}{after:>10.1f}{before / after:>7.2f}  {same}')
+        return 0
     os.environ.setdefault('ROS_DOMAIN_ID', str(random.randrange(150, 230)))
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
-    naive = pingpong.measure(min(args.duration, 5.0), random.randrange(230, 232))
+    naive = pingpong.measure(min(args.duration, 5.0))
     with tempfile.TemporaryDirectory() as tmp:
         m = one_process(args.scenario, args.duration, args.profile, Path(tmp) / 'bag')
     rows = [(f'{args.scenario}, one process{", profiled" if m.stats else ""}', m.steps / m.wall)]
@@ -168,9 +289,9 @@ def main() -> int:
     print(f'lockstep, dt = 1 ms, {args.duration:g} s of sim time, {os.cpu_count()} cores, load average '
           f'{os.getloadavg()[0]:.2f}')
     print(f'naive rclpy ping-pong (bench/pingpong.py): {naive:.0f} round trips/s')
-    print(f'{"run":<44}{"steps/s":>10}{"x ping-pong":>13}{"us/step":>10}')
+    print(f'{"run":<56}{"steps/s":>10}{"x ping-pong":>13}{"us/step":>10}')
     for name, r in rows:
-        print(f'{name:<44}{r:>10.0f}{r / naive:>13.2f}{1e6 / r:>10.0f}')
+        print(f'{name:<56}{r:>10.0f}{r / naive:>13.2f}{1e6 / r:>10.0f}')
     print(f'one process: {1e6 * m.cpu / m.steps:.0f} us of CPU per step (all threads; less sensitive to the '
           'load than the rate)')
     if m.stats is not None and args.save:

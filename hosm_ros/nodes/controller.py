@@ -30,7 +30,7 @@ from rclpy.clock import Clock, ClockType
 
 from hosm_msgs.msg import ControlCommand, ControllerStatus, PlantState
 from hosm_msgs.srv import SetActive
-from hosm_ros.control.controller import LAWS, Controller, controller_schema, in_input_unit
+from hosm_ros.control.controller import LAWS, Controller, ControlStep, controller_schema, in_input_unit
 from hosm_ros.control.sliding import SurfaceError
 from hosm_ros.nodes.common import (COMMAND_TOPIC, DATA_QOS, STATE_TOPIC, STATUS_TOPIC, SUPERVISED_COMMAND_TOPIC,
                                    HosmNode, run)
@@ -213,6 +213,10 @@ class ControllerNode(HosmNode):
         if not self._answered:
             self._answered = True
             self._waiting_timer.cancel()
+        return self._publish(msg, result)
+
+    def _publish(self, msg: PlantState, result: ControlStep) -> ControlCommand:
+        """Publish the command and the status of the law's ``result`` on state ``msg``."""
         # The command first: the plant waits for it; the status only goes to observers.
         command = self._command
         command.header = msg.header
