@@ -50,20 +50,26 @@ def launch(env, bag: Path, *options: str):
 SHORT = ('--duration', '1.5', '--set', 'supervisor:schedule_times=[0.5, 1.0]')
 
 
+#: The process layouts of a run: one process per node, or every node in one (``--composed``).
+MODES = ('separate', 'composed')
+
+
 @pytest.fixture(scope='module')
 def two_runs(tmp_path_factory):
     """The same short schedule twice at the same time, each run on its own domain (in lockstep
-    neither one's messages depend on the other's load)."""
+    neither one's messages depend on the other's load), one in each mode of :data:`MODES`."""
     folder = tmp_path_factory.mktemp('sup')
-    bags = [folder / name for name in ('a', 'b')]
-    for result in hosm_together([launch_args(bag, *SHORT) for bag in bags], [launch_env() for _ in bags],
-                                timeout=200):
+    bags = [folder / name for name in MODES]
+    options = [(), ('--composed',)]
+    for result in hosm_together([launch_args(bag, *SHORT, *extra) for bag, extra in zip(bags, options)],
+                                [launch_env() for _ in bags], timeout=200):
         assert_ran(result)
     return bags
 
 
-def test_a_scheduled_switch_happens_at_the_exact_step(two_runs):
-    bag = two_runs[0]
+@pytest.mark.parametrize('mode', MODES)
+def test_a_scheduled_switch_happens_at_the_exact_step(two_runs, mode):
+    bag = two_runs[MODES.index(mode)]
     commands = read(bag, '/plant/command')
     assert [c.step for c in commands] == list(range(1500)), 'one command per step, none twice'
     owners = [c.controller for c in commands]
@@ -78,7 +84,7 @@ def test_a_scheduled_switch_happens_at_the_exact_step(two_runs):
 
 
 def test_two_runs_with_the_same_schedule_record_identical_bags(two_runs):
-    """Same messages, field by field (strings' CDR alignment padding is not zeroed by the
+    """A separate and a composed run: the same messages, field by field (strings' CDR alignment padding is not zeroed by the
     serializer, so raw bytes may differ where the contents do not), but for the run id: each
     run has its own, the same on every message of the run."""
     def contents(bag):
@@ -102,17 +108,21 @@ def test_two_runs_with_the_same_schedule_record_identical_bags(two_runs):
     assert len(a['/plant/command']) == 1500 and len(a['/supervisor/events']) >= 3
 
 
-def test_the_bumpless_switch_continues_the_command(two_runs):
-    bag = two_runs[0]
+@pytest.mark.parametrize('mode', MODES)
+def test_the_bumpless_switch_continues_the_command(two_runs, mode):
+    bag = two_runs[MODES.index(mode)]
     events = switches(bag)
     assert all(e.bumpless and e.bump < 1e-9 for e in events[1:]), [(e.to_controller, e.bump) for e in events]
     commands = {c.step: c.input[0] for c in read(bag, '/plant/command')}
     assert abs(commands[500] - commands[499]) < 1e-9
 
 
+# Both modes without running every test twice: the module-scoped runs above are one of each; of the
+# tests with runs of their own, some run composed and some separate (CI time, issue 13).
+
 def test_not_bumpless_jumps_more(ros_env, tmp_path):
     bag = tmp_path / 'bumpy'
-    launch(ros_env, bag, *SHORT, '--set', 'supervisor:bumpless=false')
+    launch(ros_env, bag, *SHORT, '--set', 'supervisor:bumpless=false', '--composed')
     bumps = [e.bump for e in switches(bag)[1:]]
     assert not any(e.bumpless for e in switches(bag))
     assert max(bumps) > 1e-3, bumps        # Khan's relay vs the PID's own command
@@ -169,7 +179,9 @@ def test_switch_by_service_and_by_parameter_and_refusals(ros_env, probe, running
     events = probe.collect(SupervisorEvent, '/supervisor/events')
     states = probe.collect(PlantState, '/plant/state')
     statuses = latched_status(probe)
-    run = running('--set', 'supervisor:schedule_times=[]', '--set', 'supervisor:schedule_controllers=[]')
+    # composed: the supervisor's parameters and service are reached in the container as in its own process
+    run = running('--set', 'supervisor:schedule_times=[]', '--set', 'supervisor:schedule_controllers=[]',
+                  '--composed')
     probe.spin_until(lambda: statuses and statuses[-1].active_controller == 'khan', 60, 'khan in charge')
     probe.spin_until(lambda: probe.node.count_publishers('/supervisor/events') > 0, 30, 'the events topic')
     # the parameter, like ros2 param set
@@ -213,6 +225,7 @@ def test_switch_by_service_and_by_parameter_and_refusals(ros_env, probe, running
 REALTIME = ('--mode', 'realtime', '--set', 'motor_plant:dt=0.005', '--set', 'khan:dt=0.005', '--set', 'pid:dt=0.005')
 
 
+# Separate processes only: it kills the process of one node, which a composed run does not have.
 @pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
 def test_killing_the_active_controller_makes_the_supervisor_fall_back(ros_env, probe, running, mode):
     from hosm_msgs.msg import PlantState, SupervisorEvent
@@ -283,7 +296,7 @@ def test_a_controller_publishing_nan_is_never_passed_to_the_plant(ros_env, probe
     events = probe.collect(SupervisorEvent, '/supervisor/events')
     run = running('--set', 'supervisor:controllers=[fake, pid]', '--set', 'supervisor:active_controller=fake',
                   '--set', 'supervisor:schedule_times=[]', '--set', 'supervisor:schedule_controllers=[]',
-                  '--set', 'motor_plant:required_subscribers=5')
+                  '--set', 'motor_plant:required_subscribers=5', '--composed')
     probe.spin_until(lambda: any(e.kind == 2 and e.source == 'fault' for e in events), 90, 'the fallback')
     fault = next(e for e in events if e.kind == 3)
     assert fault.from_controller == 'fake' and 'non-finite command' in fault.reason
