@@ -19,6 +19,7 @@ import contextlib
 import os
 import subprocess
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
@@ -33,27 +34,37 @@ SCENARIO = 'motor_switching'
 DURATION = 0.6
 #: The supervisor's schedule shortened to the run: khan -> pid at step 200, pid -> khan at 400.
 OVERRIDES = {'supervisor': {'schedule_times': [0.2, 0.4]}}
-#: Wall-clock bound of the three runs together (about 40 s on the 2-core machine under a load
-#: average of 20, mostly the nodes' start-up).
+#: Wall-clock bound of the three runs together (30-50 s measured on the 2-core machine at load
+#: averages of 10-20, mostly the nodes' start-up).
 RUN_TIMEOUT = 120.0
 
 
-def recorded(bag: Path) -> dict[str, list]:
-    """What the run's observers saw: each plant state as (step, state, output, input), each
-    command as (step, controller, input), each switch as (from, to, effective step), and the
-    bytes of the recorded plant states."""
-    out: dict[str, list] = {'states': [], 'commands': [], 'switches': [], 'state_bytes': [0]}
+@dataclass
+class Recorded:
+    """What a run's observers saw: each plant state as (step, state, output, input), each
+    command as (step, controller, input), each switch as (from, to, effective step); the bytes
+    of the recorded plant states, and those the plant's host sent over its link (split runs)."""
+
+    states: list[tuple] = field(default_factory=list)
+    commands: list[tuple] = field(default_factory=list)
+    switches: list[tuple] = field(default_factory=list)
+    state_bytes: int = 0
+    sent: int = 0
+
+
+def recorded(bag: Path) -> Recorded:
+    out = Recorded()
     with AnyReader([bag]) as reader:
         wanted = [c for c in reader.connections if c.topic in ('/plant/state', '/plant/command', '/supervisor/events')]
         for conn, _, raw in reader.messages(wanted):
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic == '/plant/state':
-                out['states'].append((msg.step, msg.state.tolist(), msg.output.tolist(), msg.input.tolist()))
-                out['state_bytes'][0] += len(raw)
+                out.states.append((msg.step, msg.state.tolist(), msg.output.tolist(), msg.input.tolist()))
+                out.state_bytes += len(raw)
             elif conn.topic == '/plant/command':
-                out['commands'].append((msg.step, msg.controller, msg.input.tolist()))
+                out.commands.append((msg.step, msg.controller, msg.input.tolist()))
             elif msg.kind == msg.KIND_SWITCH:
-                out['switches'].append((msg.from_controller, msg.to_controller, msg.effective_step))
+                out.switches.append((msg.from_controller, msg.to_controller, msg.effective_step))
     return out
 
 
@@ -91,7 +102,7 @@ def runs(tmp_path_factory):
             assert not any('Traceback' in text for text in outcome.logs.values()), f'{way}: {outcome.report()}'
         results = {way: recorded(split.bag) for way, split in started.items()}
         for way, pair in pairs.items():
-            results[way]['sent'] = pair.first.bytes_sent()
+            results[way].sent = pair.first.bytes_sent()
     return results
 
 
@@ -99,13 +110,13 @@ def runs(tmp_path_factory):
 def test_a_run_split_over_two_hosts_records_what_one_host_records(runs, discovery):
     across, one_host = runs[discovery], runs['one host']
     steps = int(round(DURATION / 1e-3))
-    assert [s[0] for s in across['states']] == list(range(steps + 1)), 'every state from step 0, none twice'
-    assert [c[0] for c in across['commands']] == list(range(steps)), 'one command per step'
-    assert across['switches'] == [('', 'khan', 0), ('khan', 'pid', 200), ('pid', 'khan', 400)]
+    assert [s[0] for s in across.states] == list(range(steps + 1)), 'every state from step 0, none twice'
+    assert [c[0] for c in across.commands] == list(range(steps)), 'one command per step'
+    assert across.switches == [('', 'khan', 0), ('khan', 'pid', 200), ('pid', 'khan', 400)]
     for what in ('states', 'commands', 'switches'):
-        assert across[what] == one_host[what], f'{what} differ between the two hosts and one host'
+        assert getattr(across, what) == getattr(one_host, what), f'{what} differ between two hosts and one'
     # the states went over the link to the recorder on the other host: at least their bytes
-    assert across['sent'] >= across['state_bytes'][0] > 0, (across['sent'], across['state_bytes'])
+    assert across.sent >= across.state_bytes > 0, (across.sent, across.state_bytes)
 
 
 def test_the_namespaces_are_deleted_even_when_the_body_fails():
