@@ -36,7 +36,12 @@ does not come within ``stall_timeout`` ends with that reason (exit code 3).
   (``commands_late``) and held from then on. Every state carries its ``lateness``: the
   wall-clock seconds by which it was published after its due time (taken just before the
   publish call; lockstep: 0). With ``HOSM_RT_PRIORITY`` (see ``hosm_ros.realtime``) the
-  stepping thread runs under ``SCHED_FIFO`` too: threads inherit the policy of the process.
+  stepping thread runs under ``SCHED_FIFO`` too (threads inherit the policy of the process), one
+  priority above the process (a choice: ``hosm launch --rt-priority N`` gives every node N, and
+  a woken thread does not preempt a running one of equal priority, so a controller or the
+  recorder computing at the due time would delay the state by its callback). A stepping thread
+  that has fallen behind integrates every period it owes, yielding the interpreter between
+  them, so that the node's callbacks (and, composed, the other nodes') still run.
 
 What a state costs on the critical path: the reused PlantState (its constant fields, the names,
 the run id, set once) gets the step's values and goes out first; ``/clock`` and ``plant/signals``
@@ -48,6 +53,7 @@ from __future__ import annotations
 import array
 import dataclasses
 import importlib
+import os
 import threading
 import time
 from dataclasses import dataclass
@@ -432,6 +438,7 @@ class PlantNode(HosmNode):
     def _realtime_loop(self) -> None:
         """The stepping thread: publish each state at its due time (integrating it then if its
         command has not come), until the final state or a stop."""
+        _raise_thread_priority()
         while not self._stop.is_set():
             due = self._clock_start + self._due_step * self.dt     # only this thread moves _due_step
             wait = due - time.monotonic()
@@ -449,6 +456,7 @@ class PlantNode(HosmNode):
             if final:
                 self._finish()
                 return
+            time.sleep(0)       # let a waiting thread have the interpreter between two steps
 
     def _stop_stepper(self) -> None:
         self._stop.set()
@@ -462,6 +470,19 @@ class PlantNode(HosmNode):
     def destroy_node(self) -> None:
         self._stop_stepper()
         super().destroy_node()
+
+
+def _raise_thread_priority() -> None:
+    """Under ``SCHED_FIFO``, put the calling thread one priority above the process's (Linux
+    schedules threads: pid 0 is this thread); otherwise, or where not permitted, leave it."""
+    if not hasattr(os, 'sched_getscheduler') or os.sched_getscheduler(0) != os.SCHED_FIFO:
+        return
+    priority = os.sched_getparam(0).sched_priority
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(min(priority + 1, os.sched_get_priority_max(
+            os.SCHED_FIFO))))
+    except OSError:
+        pass        # keeps the process's priority, which HOSM_RT_PRIORITY reported on
 
 
 def _serve(executable: str, args: list[str] | None) -> int:
