@@ -178,7 +178,11 @@ def recorder_selection(rec: dict[str, object]) -> TopicSelection:
 
 
 class _QuotingDumper(yaml.SafeDumper):
-    """Quotes every string: rcl's parameter parser reads bare ``N``, ``y``, ``on`` as booleans."""
+    """Quotes every string: rcl's parameter parser reads bare ``N``, ``y``, ``on`` as booleans.
+    Writes a value given to several nodes in full each time: rcl refuses YAML aliases."""
+
+    def ignore_aliases(self, data: object) -> bool:
+        return True
 
 
 _QuotingDumper.add_representer(str, lambda dumper, data: dumper.represent_scalar('tag:yaml.org,2002:str', data,

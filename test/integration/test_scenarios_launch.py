@@ -1,4 +1,5 @@
-"""Every scenario in params/scenarios starts with hosm launch and records a readable bag."""
+"""Every scenario in params/scenarios starts with hosm launch and records a readable bag, every
+other one composed (all its nodes in one process)."""
 
 from __future__ import annotations
 
@@ -23,6 +24,9 @@ STEPS = 300      # enough to see the loop closed, short enough for every scenari
 AHEAD = 3
 #: s a launch may take, from its start (its own --timeout is 90 s wall clock, then it stops its nodes).
 LIMIT = 150.0
+#: The scenarios launched with --composed: every other one, so that both modes run on every kind of
+#: plant (a choice: running each scenario in both modes would double this module's time).
+COMPOSED = frozenset(SCENARIOS[1::2])
 
 
 def duration(name: str) -> float:
@@ -46,7 +50,8 @@ class Launches:
         for other in self.names[at:at + AHEAD]:
             if other not in self.runs:
                 self.runs[other] = HosmRun(['launch', other, '--duration', f'{duration(other):g}',
-                                            '--bag', str(self.folder / other), '--timeout', '90'], launch_env())
+                                            '--bag', str(self.folder / other), '--timeout', '90',
+                                            *(['--composed'] if other in COMPOSED else [])], launch_env())
         return self.runs[name].result(LIMIT), self.folder / name
 
     def close(self) -> None:
@@ -69,6 +74,7 @@ def test_scenario_runs_and_records(launches, name):
     result, bag = launches.result(name)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     assert 'Traceback' not in result.stdout + result.stderr
+    assert ('composed, ' in result.stdout.splitlines()[0]) is (name in COMPOSED), result.stdout.splitlines()[0]
     with AnyReader([bag]) as reader:
         topics = {c.topic for c in reader.connections}
         scn = scenario.load(PARAMS / 'scenarios' / f'{name}.yaml', PARAMS)
