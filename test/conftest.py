@@ -274,9 +274,53 @@ def probe(ros_env):
     p.close()
 
 
+class RosSession:
+    """One ROS domain, held, with a probe and processes, shared by the tests of a module (nodes
+    started once serve several tests). :meth:`close` stops what still runs and frees the domain."""
+
+    def __init__(self, log_dir: Path):
+        self.claim = _claim_test_domain()
+        self.env = ros_environment(self.claim.domain)
+        self.log_dir = log_dir
+        self.probe = Probe(self.claim.domain)
+        self.procs: list[Proc] = []
+
+    def spawn(self, args: list[str], name: str, preexec: Callable[[], None] | None = None) -> Proc:
+        proc = Proc(args, self.env, self.log_dir, name, preexec)
+        self.procs.append(proc)
+        return proc
+
+    def close(self) -> None:
+        try:
+            for proc in self.procs:
+                if proc.popen.poll() is None:
+                    proc.stop(signal.SIGKILL)
+            self.probe.close()
+        finally:
+            self.claim.release()
+
+
+@pytest.fixture(scope='module')
+def module_ros(tmp_path_factory):
+    """A :class:`RosSession` for the tests of one module."""
+    session = RosSession(tmp_path_factory.mktemp('ros'))
+    yield session
+    session.close()
+
+
 def assert_clean_exit(proc: Proc, code: int) -> None:
     assert code == 0, f'{proc.name} exited with {code}\n{proc.stderr[-3000:]}'
     assert 'Traceback' not in proc.stderr + proc.stdout, proc.stderr[-3000:]
+
+
+def assert_clean_stop(procs: list[Proc], timeout: float = 30.0) -> None:
+    """SIGINT to every process at once, then each must end cleanly within ``timeout``: a node
+    gives its readers up to a second to acknowledge its last messages, so stopping many one
+    after the other costs about a second each."""
+    for proc in procs:
+        proc.send(signal.SIGINT)
+    for proc in procs:
+        assert_clean_exit(proc, proc.wait(timeout))
 
 
 

@@ -4,7 +4,9 @@ A motor plant and a Khan controller that knows the plant model run in lockstep; 
 hang or explode Python (issue 10, item 3), names the plant does not have (item 4) and absurd
 magnitudes (item 5) go through the controller's own parameter services, as a user's
 ``hosm param set`` or ``ros2 param set`` would send them. Each is refused with a reason, the
-old value stays, the plant keeps stepping, and SIGINT still ends the controller cleanly.
+old value stays, the plant keeps stepping, and SIGINT still ends the controller cleanly. One
+plant and one controller, started once, take every test's values in turn (file order; the
+last test stops the controller).
 """
 
 from __future__ import annotations
@@ -20,17 +22,19 @@ pytestmark = pytest.mark.ros
 ANSWER_TIMEOUT = 20.0   # s for a parameter service to answer; a hanging formula never would
 
 
-@pytest.fixture
-def loop(spawn, probe):
-    """Plant and controller running (the controller checks names against the motor model)."""
+@pytest.fixture(scope='module')
+def loop(module_ros):
+    """Plant and controller running (the controller checks names against the motor model), for
+    every test of the module: the probe, the environment, the controller, states and statuses."""
     from hosm_msgs.msg import ControllerStatus, PlantState
-    plant = spawn([executable('motor_plant'), '--ros-args', '-p', 'duration:=0.0'], 'plant')
-    controller = spawn([executable('controller'), '--ros-args', '-p', 'use_sim_time:=true',
-                        '-p', 'plant_model:=motor'], 'controller')
+    probe = module_ros.probe
+    module_ros.spawn([executable('motor_plant'), '--ros-args', '-p', 'duration:=0.0'], 'plant')
+    controller = module_ros.spawn([executable('controller'), '--ros-args', '-p', 'use_sim_time:=true',
+                                   '-p', 'plant_model:=motor'], 'controller')
     states = probe.collect(PlantState, '/plant/state')
     statuses = probe.collect(ControllerStatus, '/controller/status')
     probe.spin_until(lambda: len(statuses) > 50 and len(states) > 50, 30, 'the loop to run (discovery, first steps)')
-    return plant, controller, states, statuses
+    return probe, module_ros.env, controller, states, statuses
 
 
 class Parameters:
@@ -97,9 +101,13 @@ HOSTILE_FORMULAS = [
 ]
 
 
-def test_hostile_formulas_are_refused_and_the_loop_goes_on(loop, probe, ros_env, tmp_path):
-    plant, controller, states, statuses = loop
-    params = Parameters(probe)
+@pytest.fixture(scope='module')
+def params(loop) -> Parameters:
+    return Parameters(loop[0])
+
+
+def test_hostile_formulas_are_refused_and_the_loop_goes_on(loop, params, tmp_path):
+    probe, ros_env, controller, states, statuses = loop
     hacked = tmp_path / 'HACKED'
     shell = (f'__import__("os").system("touch {hacked}")', 'is not allowed')   # it would run in the node
     for formula, reason in [*HOSTILE_FORMULAS, shell]:
@@ -116,7 +124,6 @@ def test_hostile_formulas_are_refused_and_the_loop_goes_on(loop, probe, ros_env,
     probe.spin_until(lambda: 'u0' in statuses[-1].internal_names, 20, 'the gain expression in the status')
     u0 = statuses[-1].internal[statuses[-1].internal_names.index('u0')]
     assert 0.2 - 1e-12 <= u0 <= 0.21 + 1e-12
-    assert_clean_exit(controller, controller.stop())
 
 
 NAMES_THE_MOTOR_LACKS = [
@@ -130,9 +137,8 @@ NAMES_THE_MOTOR_LACKS = [
 ]
 
 
-def test_names_the_plant_lacks_are_refused_when_set(loop, probe):
-    plant, controller, states, statuses = loop
-    params = Parameters(probe)
+def test_names_the_plant_lacks_are_refused_when_set(loop, params):
+    probe, ros_env, controller, states, statuses = loop
     for name, value, reason in NAMES_THE_MOTOR_LACKS:
         assert_refused_and_kept(params, states, name, value, reason)
     # names the motor has are accepted and used
@@ -141,7 +147,6 @@ def test_names_the_plant_lacks_are_refused_when_set(loop, probe):
     probe.spin_until(lambda: len(statuses) > n + 50, 20, 'steps on the new surface')
     last = statuses[-1]
     assert last.sliding_variable[0] == pytest.approx(4 * last.error[0] + states[-1].output[1], abs=0.05)
-    assert_clean_exit(controller, controller.stop())
 
 
 ABSURD_VALUES = [
@@ -155,9 +160,8 @@ ABSURD_VALUES = [
 ]
 
 
-def test_absurd_magnitudes_are_refused_and_stated_in_the_descriptor(loop, probe, ros_env):
-    plant, controller, states, statuses = loop
-    params = Parameters(probe)
+def test_absurd_magnitudes_are_refused_and_stated_in_the_descriptor(loop, params):
+    probe, ros_env, controller, states, statuses = loop
     for name, value, reason in ABSURD_VALUES:
         assert_refused_and_kept(params, states, name, value, reason)
     result = probe.run([executable('hosm'), 'param', 'set', '/controller', 'lam', '1e308'], ros_env)
@@ -170,4 +174,9 @@ def test_absurd_magnitudes_are_refused_and_stated_in_the_descriptor(loop, probe,
     assert max(abs(s.command[0]) for s in statuses) <= 0.294 + 1e-9        # lambda = 0.294 throughout
     got = hosm('param', 'get', '/controller', 'lam', env=ros_env)
     assert got.stdout.strip() == 'Double values are: [0.294]'
+    assert_clean_exit(controller, controller.stop())
+
+
+def test_sigint_still_ends_the_controller_cleanly(loop):
+    controller = loop[2]
     assert_clean_exit(controller, controller.stop())

@@ -1,23 +1,37 @@
-"""Gains set live through the standard parameter services take effect; bad ones are refused."""
+"""Gains set live through the standard parameter services take effect; bad ones are refused.
+
+One plant and one controller, started once, serve every test of the module in file order
+(each leaves them running; the last stops them and checks they end cleanly)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import pytest
 
-from conftest import assert_clean_exit, executable, hosm
+from conftest import Proc, Probe, assert_clean_exit, executable, hosm
 
 pytestmark = pytest.mark.ros
 
 
-@pytest.fixture
-def running_loop(spawn, probe):
-    """A motor plant and a Khan controller in lockstep, running until stopped."""
+@dataclass(frozen=True)
+class Loop:
+    probe: Probe
+    env: dict[str, str]
+    plant: Proc
+    controller: Proc
+    statuses: list
+
+
+@pytest.fixture(scope='module')
+def running_loop(module_ros) -> Loop:
+    """A motor plant and a Khan controller in lockstep, running until the last test stops them."""
     from hosm_msgs.msg import ControllerStatus
-    plant = spawn([executable('motor_plant'), '--ros-args', '-p', 'duration:=0.0'], 'plant')
-    controller = spawn([executable('controller'), '--ros-args', '-p', 'use_sim_time:=true'], 'controller')
-    statuses = probe.collect(ControllerStatus, '/controller/status')
-    probe.spin_until(lambda: len(statuses) > 50, 30, 'the loop to run (discovery, first steps)')
-    return plant, controller, statuses
+    plant = module_ros.spawn([executable('motor_plant'), '--ros-args', '-p', 'duration:=0.0'], 'plant')
+    controller = module_ros.spawn([executable('controller'), '--ros-args', '-p', 'use_sim_time:=true'], 'controller')
+    statuses = module_ros.probe.collect(ControllerStatus, '/controller/status')
+    module_ros.probe.spin_until(lambda: len(statuses) > 50, 30, 'the loop to run (discovery, first steps)')
+    return Loop(module_ros.probe, module_ros.env, plant, controller, statuses)
 
 
 def largest_jump(statuses) -> float:
@@ -29,8 +43,20 @@ def hosm_set(probe, env, *words):
     return probe.run([executable('hosm'), 'param', *words], env)
 
 
-def test_a_gain_set_live_takes_effect_from_the_next_steps(running_loop, probe, ros_env):
-    plant, controller, statuses = running_loop
+def current(probe, node: str, name: str):
+    """The node's value of ``name`` as its GetParameters service gives it (the exact message)."""
+    from rcl_interfaces.srv import GetParameters
+    client = probe.node.create_client(GetParameters, f'{node}/get_parameters')
+    try:
+        probe.spin_until(client.service_is_ready, 30, f'{node}/get_parameters')
+        (value,) = probe.call(client, GetParameters.Request(names=[name]), 30, f'{name} of {node}').values
+        return value
+    finally:
+        probe.node.destroy_client(client)
+
+
+def test_a_gain_set_live_takes_effect_from_the_next_steps(running_loop):
+    probe, ros_env, statuses = running_loop.probe, running_loop.env, running_loop.statuses
     result = hosm_set(probe, ros_env, 'set', '/controller', 'reference', '2.5')
     assert result.returncode == 0 and 'successful' in result.stdout, result.stderr
     probe.spin_until(lambda: statuses[-1].reference[0] == 2.5 and abs(statuses[-1].error[0]) < 0.05,
@@ -59,25 +85,20 @@ def test_a_gain_set_live_takes_effect_from_the_next_steps(running_loop, probe, r
     ('surfaces', '[e, e]', 'one entry per tracked_outputs entry'),
     ('algorithm', 'pid', 'read-only'),
 ])
-def test_a_refused_value_keeps_the_old_one(running_loop, probe, ros_env, name, value, reason):
-    before = hosm('param', 'get', '/controller', name, env=ros_env).stdout
-    result = hosm_set(probe, ros_env, 'set', '/controller', name, value)
+def test_a_refused_value_keeps_the_old_one(running_loop, name, value, reason):
+    probe, statuses = running_loop.probe, running_loop.statuses
+    before = current(probe, '/controller', name)
+    result = hosm_set(probe, running_loop.env, 'set', '/controller', name, value)
     assert result.returncode == 1
     assert reason in result.stderr, result.stderr
-    assert hosm('param', 'get', '/controller', name, env=ros_env).stdout == before
+    assert current(probe, '/controller', name) == before
     # and the loop goes on
-    _, _, statuses = running_loop
     n = len(statuses)
     probe.spin_until(lambda: len(statuses) > n + 20, 20, 'further steps')
 
 
-def test_stopping_the_nodes_is_clean(running_loop):
-    plant, controller, _ = running_loop
-    for proc in (controller, plant):
-        assert_clean_exit(proc, proc.stop())
-
-
-def test_plant_refuses_bad_parameters_too(running_loop, ros_env):
+def test_plant_refuses_bad_parameters_too(running_loop):
+    ros_env = running_loop.env
     result = hosm('param', 'set', '/motor_plant', 'voltage_limit', '0.0', env=ros_env)
     assert result.returncode == 1 and 'voltage_limit must be > 0' in result.stderr
     result = hosm('param', 'set', '/motor_plant', 'dt', '0.01', env=ros_env)
@@ -93,3 +114,8 @@ def test_plant_refuses_bad_parameters_too(running_loop, ros_env):
     missing = hosm('param', 'get', '/motor_plant', 'no_such_parameter', env=ros_env)
     assert missing.returncode == 1 and 'no_such_parameter is not declared by /motor_plant' in missing.stderr
     assert 'Traceback' not in missing.stderr
+
+
+def test_stopping_the_nodes_is_clean(running_loop):
+    for proc in (running_loop.controller, running_loop.plant):
+        assert_clean_exit(proc, proc.stop())
