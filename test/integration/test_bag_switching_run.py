@@ -24,8 +24,11 @@ def switching(tmp_path_factory):
     bag = tmp_path_factory.mktemp('bags') / 'switching'
     env = dict(os.environ, ROS_DOMAIN_ID=str(1 + next(_DOMAINS) % 200), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                FASTDDS_BUILTIN_TRANSPORTS='UDPv4')
+    # composed (a choice, for CI time): the bag tools read what either mode records alike (test_composed
+    # shows the two records equal), and test_supervisor_join runs motor_switching as separate processes
     result = subprocess.run([executable('hosm'), 'launch', 'motor_switching', '--bag', str(bag), '--timeout', '240',
-                             '--no-summary', '--domain', 'env'], env=env, capture_output=True, text=True, timeout=300)
+                             '--no-summary', '--domain', 'env', '--composed'], env=env, capture_output=True, text=True,
+                            timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
     return bag
 

@@ -5,7 +5,8 @@ launcher's SIGTERM handler showing in /proc, a line of its output, a plant state
 domain), then waits a random part of the phase (seeded) and sends the signal. Whatever the
 instant: the launcher exits within a bound with 128 + the signal's number, nothing prints a
 traceback, none of its processes is left, and its last line says either that no bag was written
-(and there is none) or where the bag is and that it reads (and it does, with rosbags).
+(and there is none) or where the bag is and that it reads (and it does, with rosbags). Half of the
+cases, spread over the phases and both signals, launch composed (every node in one process).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ SEED = int(os.environ.get('HOSM_SIGNAL_SEED', '20261215'))
 PHASES = ('first line', 'first second', 'first second', 'first second', 'start-up', 'start-up', 'recording',
           'mid-run', 'mid-run', 'shutdown', 'summary', 'summary')
 _rng = random.Random(SEED)
-CASES = [(phase, signal.SIGINT if i % 2 == 0 else signal.SIGTERM, round(_rng.random(), 3))
+CASES = [(phase, signal.SIGINT if i % 2 == 0 else signal.SIGTERM, round(_rng.random(), 3), i % 4 in (1, 2))
          for i, phase in enumerate(PHASES)]
 #: From the signal to the launcher's exit: stopping the nodes (each bounded) and the last line.
 EXIT_BOUND = 40.0
@@ -106,14 +107,15 @@ def check_bag(bag: Path, messages: int | None) -> None:
     assert steps == sorted(steps) and sorted(set(steps)) == list(range(steps[0], steps[-1] + 1)) if steps else True
 
 
-@pytest.mark.parametrize(('phase', 'sig', 'fraction'), CASES,
-                         ids=[f'{p.replace(" ", "_")}-{s.name}-{f}' for p, s, f in CASES])
-def test_a_signal_at_any_instant_ends_the_launch_cleanly(spawn, ros_env, tmp_path, phase, sig, fraction):
+@pytest.mark.parametrize(('phase', 'sig', 'fraction', 'composed'), CASES,
+                         ids=[f'{p.replace(" ", "_")}-{s.name}-{f}{"-composed" * c}' for p, s, f, c in CASES])
+def test_a_signal_at_any_instant_ends_the_launch_cleanly(spawn, ros_env, tmp_path, phase, sig, fraction, composed):
     marker = secrets.token_hex(8)
     bag = tmp_path / 'bag'
     duration = '20' if phase == 'mid-run' else '1'
     launch = spawn([executable('hosm'), 'launch', 'motor_position', '--duration', duration, '--bag', str(bag),
-                    '--timeout', '90'], 'launch', env={**ros_env, 'HOSM_TEST_MARK': marker})
+                    '--timeout', '90', *(['--composed'] if composed else [])], 'launch',
+                   env={**ros_env, 'HOSM_TEST_MARK': marker})
     launch.probe = None
     try:
         aim(phase, fraction, launch)

@@ -195,8 +195,10 @@ def test_joiners_that_never_answer_never_hold_a_lockstep_run(spawn, probe, ros_e
     states = Timed(probe, PlantState, '/plant/state')
     events = probe.collect(SupervisorEvent, '/supervisor/events')
     statuses = Timed(probe, SupervisorStatus, '/supervisor/status', LATCHED)
+    # composed (the other test of this module runs separate processes): the joiners, processes of
+    # their own, meet a supervisor that shares its process with the plant and the other controllers
     launch = spawn([executable('hosm'), 'launch', 'motor_switching', '--bag', str(tmp_path / 'bag'), '--no-summary',
-                    '--domain', 'env', '--duration', '600', '--timeout', '600',
+                    '--domain', 'env', '--duration', '600', '--timeout', '600', '--composed',
                     '--set', 'supervisor:schedule_times=[]', '--set', 'supervisor:schedule_controllers=[]'], 'launch')
 
     def status() -> dict[str, int]:

@@ -96,6 +96,7 @@ def test_a_standby_controller_never_started_delays_the_start_by_command_timeout_
     assert 'Traceback' not in procs[2].stderr
 
 
+# Separate processes only: it stops one node's process (SIGSTOP), which a composed run does not have.
 def test_an_active_controller_stopped_before_step_0_is_replaced_by_the_fallback(spawn, probe, tmp_path):
     from hosm_msgs.msg import ControlCommand, PlantState, SupervisorEvent
     from hosm_ros.nodes.common import DATA_QOS
@@ -140,22 +141,46 @@ def test_an_active_controller_stopped_before_step_0_is_replaced_by_the_fallback(
     assert 'Traceback' not in others[1].stderr
 
 
-def test_a_run_whose_controllers_never_answer_ends_with_the_reason(spawn, probe):
+def composed(tmp_path: Path, sections: dict[str, tuple[str, dict[str, object]]]) -> list[str]:
+    """A container of the nodes ``sections`` names (name -> executable, parameters), one params file."""
+    path = tmp_path / 'container.yaml'
+    path.write_text(yaml.safe_dump({name: {'ros__parameters': params} for name, (_, params) in sections.items()}))
+    nodes = [arg for name, (exe, _) in sections.items() for arg in ('--node', f'{name}={exe}')]
+    return [executable('container'), *nodes, '--ros-args', '--params-file', str(path)]
+
+
+@pytest.mark.parametrize('mode', ['separate', 'composed'])
+def test_a_run_whose_controllers_never_answer_ends_with_the_reason(spawn, probe, tmp_path, mode):
+    """Composed, the supervisor that gives up is removed from the container and said so; the
+    plant goes on waiting until it is stopped, as its own process would."""
     from hosm_msgs.msg import SupervisorEvent
     events = probe.collect(SupervisorEvent, '/supervisor/events')
-    plant_proc = spawn(plant(1), 'plant')                               # the supervisor only
     # controllers without endpoints are missing after DISCOVERY_GRACE (5 s); the run gives up after
     # start_timeout, later
-    sup = spawn(supervisor('-p', 'required_subscribers:=1', '-p', 'required_event_subscribers:=1',   # the probe
-                           start_timeout=7.0, command_timeout=0.5), 'supervisor')
-    probe.spin_until(lambda: sup.popen.poll() is not None, 60, 'the supervisor to give up')
-    assert sup.wait() == 3, sup.stderr[-3000:]
+    if mode == 'separate':
+        plant_proc = spawn(plant(1), 'plant')                               # the supervisor only
+        sup = spawn(supervisor('-p', 'required_subscribers:=1', '-p', 'required_event_subscribers:=1',   # the probe
+                               start_timeout=7.0, command_timeout=0.5), 'supervisor')
+        probe.spin_until(lambda: sup.popen.poll() is not None, 60, 'the supervisor to give up')
+        assert sup.wait() == 3, sup.stderr[-3000:]
+    else:
+        motor = yaml.safe_load((PARAMS / 'motor_plant.yaml').read_text())['motor_plant']['ros__parameters']
+        motor.update({'duration': STEPS * 1e-3, 'required_subscribers': 1})
+        sup_params = {'controllers': ['khan', 'pid'], 'active_controller': 'khan', 'fallback_controller': 'pid',
+                      'command_timeout': 0.5, 'start_timeout': 7.0, 'required_subscribers': 1,
+                      'required_event_subscribers': 1}
+        plant_proc = sup = spawn(composed(tmp_path, {'motor_plant': ('motor_plant', motor),
+                                                     'supervisor': ('supervisor', sup_params)}), 'container')
+        probe.spin_until(lambda: '[container] supervisor stopped (code 3)' in sup.stderr
+                         or sup.popen.poll() is not None, 60, 'the supervisor to give up')
+        assert sup.popen.poll() is None, 'the plant goes on: the container runs until it ends or is stopped'
     assert "no controller answered the plant's first state within 7 s (wall) (khan: missing, pid: missing): " \
            'the run cannot start' in sup.stderr
     assert 'Traceback' not in sup.stderr
     probe.spin_until(lambda: any('cannot start' in e.reason for e in events), 10, 'the event')
     assert [e.from_controller for e in events if e.kind == FAULT] == ['khan', 'pid', '']
-    plant_proc.stop(signal.SIGINT)
+    assert plant_proc.stop(signal.SIGINT) == 0
+    assert 'Traceback' not in plant_proc.stderr
 
 
 def launcher(spawn, bag: Path, *options: str):
@@ -183,6 +208,7 @@ def child(launch, name: str) -> int:
     return found[0]
 
 
+# Separate processes only: it kills the recorder's process, which a composed run does not have.
 def test_a_recorder_killed_mid_run_never_holds_the_supervised_run(spawn, probe, ros_env, tmp_path):
     from hosm_msgs.msg import ControlCommand, PlantState
     commands = probe.collect(ControlCommand, '/plant/command')
