@@ -16,6 +16,7 @@ iproute2 (namespaces). Usage: python bench/bench_across_hosts.py [--duration S] 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import random
 import re
@@ -58,13 +59,18 @@ def pingpong_across(pair: netns.NamespacePair, seconds: float, env: dict[str, st
 
 def scenario_rate(scenario: str, duration: float, env: dict[str, str], pair: netns.NamespacePair | None,
                   discovery: str, folder: Path) -> float:
-    """The plant's steps per second in one lockstep run of ``scenario``."""
+    """The plant's steps per second in one lockstep run of ``scenario``; NaN, said on stderr
+    with the plant's last lines, when the run failed (a starved machine can stall a run: the
+    round's other rows are still measured)."""
     run = netns.split_run(scenario, folder / 'bag', env, pair, discovery, duration=duration)
     run.start()
     outcome = run.complete(60.0 + duration / 1e-3 / 100.0)   # start-up, then 100 steps/s at the slowest
     match = RATE.search(outcome.logs.get(run.scenario.plant.name, ''))
     if not outcome.ok or outcome.problems or not match:
-        raise SystemExit(f'{scenario} ({"one host" if pair is None else discovery}) failed:\n{outcome.report()}')
+        plant = outcome.logs.get(run.scenario.plant.name, '').strip().splitlines()[-3:]
+        print(f'bench_across_hosts: {scenario} ({"one host" if pair is None else discovery}) failed: {outcome.why}; '
+              'the plant said:\n  ' + '\n  '.join(plant), file=sys.stderr, flush=True)
+        return math.nan
     return float(match.group(1))
 
 
@@ -116,10 +122,14 @@ def main() -> int:
 
 
 def _spread(values: list[float], form: str) -> str:
-    """One value, or min / median / max of several."""
+    """One value, or min / median / max of several; failed runs (NaN) left out and counted."""
+    kept = [v for v in values if not math.isnan(v)]
+    failed = f' ({len(values) - len(kept)} failed)' if len(kept) < len(values) else ''
+    if not kept:
+        return 'failed'
     if len(values) == 1:
-        return form.format(values[0])
-    return ' / '.join(form.format(v) for v in (min(values), statistics.median(values), max(values)))
+        return form.format(kept[0])
+    return ' / '.join(form.format(v) for v in (min(kept), statistics.median(kept), max(kept))) + failed
 
 
 if __name__ == '__main__':
