@@ -64,7 +64,7 @@ def scenario_rate(scenario: str, duration: float, env: dict[str, str], pair: net
     round's other rows are still measured)."""
     run = netns.split_run(scenario, folder / 'bag', env, pair, discovery, duration=duration)
     run.start()
-    outcome = run.complete(60.0 + duration / 1e-3 / 100.0)   # start-up, then 100 steps/s at the slowest
+    outcome = run.complete(120.0 + duration / 1e-3 / 20.0)   # start-up, then 20 steps/s (seen at load 25)
     match = RATE.search(outcome.logs.get(run.scenario.plant.name, ''))
     if not outcome.ok or outcome.problems or not match:
         plant = outcome.logs.get(run.scenario.plant.name, '').strip().splitlines()[-3:]
