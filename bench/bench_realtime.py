@@ -1,7 +1,7 @@
 """Real time at 1 kHz: missed and late commands and the lateness of the states, per mode and priority.
 
 Runs ``hosm launch motor_switching --mode realtime`` (plant, two supervised controllers, the
-supervisor, the recorder; dt = 1 ms) for ``--duration`` seconds of sim time (the issue's goal is
+supervisor, the recorder; dt = 1 ms, or ``--dt``) for ``--duration`` seconds of sim time (the goal is
 60 s) as separate processes and composed in one process (``--composed``), each without and with
 ``--rt-priority`` (SCHED_FIFO where permitted), and prints, from each run's bag
 (:func:`hosm_ros.bag.metrics.timing`), the commands missed and late, the states more than a
@@ -16,8 +16,8 @@ that sleeps until each absolute deadline (what the plant's stepping thread does)
 and with SCHED_FIFO. Lateness there is the wake-up time minus ``start + k dt``; an rclpy timer
 that skips periods falls behind by whole periods.
 
-Usage: ``python bench/bench_realtime.py [--duration S] [--priority N] [--modes separate composed]
-[--wakeup]``.
+Usage: ``python bench/bench_realtime.py [--duration S] [--priorities 0 N] [--modes separate composed]
+[--dt S] [--wakeup]``.
 """
 
 from __future__ import annotations
@@ -35,6 +35,8 @@ from pathlib import Path
 import pingpong   # bench/ is this script's folder
 
 DT = 1e-3
+#: The nodes of motor_switching that have a step (the supervisor takes the plant's).
+STEPPED = ('motor_plant', 'khan', 'pid')
 #: The plant's last line: ``run complete: N steps, ... (R steps/s); ...``.
 RATE = re.compile(r'run complete: .*\(([0-9]+) steps/s\)')
 
@@ -60,11 +62,13 @@ def lockstep_rate(duration: float, domain: int) -> float:
     return float(match.group(1))
 
 
-def launch_realtime(duration: float, domain: int, composed: bool, priority: int, bag: Path) -> str:
-    """One realtime run of motor_switching; the launcher's output."""
+def launch_realtime(duration: float, domain: int, composed: bool, priority: int, bag: Path, dt: float) -> str:
+    """One realtime run of motor_switching at step ``dt``; the launcher's output."""
     env = ros_env(domain)
     args = [hosm(), 'launch', 'motor_switching', '--mode', 'realtime', '--duration', str(duration),
             '--timeout', str(120 + 3 * duration), '--bag', str(bag), '--no-summary']
+    if dt != DT:
+        args += [option for node in STEPPED for option in ('--set', f'{node}:dt={dt:g}')]
     if composed:
         args.append('--composed')
     if priority:
@@ -76,12 +80,12 @@ def launch_realtime(duration: float, domain: int, composed: bool, priority: int,
     return out.stdout + out.stderr
 
 
-def realtime_row(duration: float, domain: int, composed: bool, priority: int) -> dict[str, object]:
+def realtime_row(duration: float, domain: int, composed: bool, priority: int, dt: float) -> dict[str, object]:
     from hosm_ros.bag.metrics import timing
     from hosm_ros.bag.run_data import load
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bag'
-        text = launch_realtime(duration, domain, composed, priority, bag)
+        text = launch_realtime(duration, domain, composed, priority, bag, dt)
         t = timing(load(bag))
     applied = 'real-time priority: SCHED_FIFO' in text
     return {'mode': 'composed' if composed else 'separate', 'priority': priority if applied or not priority
@@ -139,7 +143,7 @@ def wakeup(seconds: float, priority: int, domain: int) -> list[tuple[str, int, s
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     rows = []
     for how in ('timer', 'thread'):
-        for prio in (0, priority):
+        for prio in sorted({0, priority}):
             out = subprocess.run([sys.executable, __file__, '--wakeup-role', how, str(prio), str(seconds)],
                                  env=env, capture_output=True, text=True, timeout=60 + 4 * seconds)
             rows.append((how, prio, out.stdout.strip() if out.returncode == 0 else f'failed: {out.stderr[-300:]}'))
@@ -155,16 +159,18 @@ def main() -> int:
         return _wakeup_role(sys.argv[2], int(sys.argv[3]), float(sys.argv[4]))
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--duration', type=float, default=60.0, help='sim seconds of each realtime run (60)')
-    p.add_argument('--priority', type=int, default=50, help='the SCHED_FIFO priority of the runs with one (50)')
+    p.add_argument('--priorities', type=int, nargs='+', default=[0, 50],
+                   help='SCHED_FIFO priorities to run each mode at, 0: none (0 50)')
     p.add_argument('--modes', nargs='+', default=['separate', 'composed'], choices=['separate', 'composed'])
+    p.add_argument('--dt', type=float, default=DT, help='the step of plant and controllers, s (0.001)')
     p.add_argument('--wakeup', action='store_true', help='also the bare 1 kHz wake-up loop, timer vs thread')
     args = p.parse_args()
     domain = random.randrange(1, 150)
     naive = pingpong.measure(5.0, domain)
     lockstep = lockstep_rate(5.0, domain + 1)
-    rows = [realtime_row(args.duration, domain + 2 + i, mode == 'composed', prio)
-            for i, (mode, prio) in enumerate((m, q) for m in args.modes for q in (0, args.priority))]
-    print(f'realtime motor_switching, dt = 1 ms, {args.duration:g} s; {os.cpu_count()} cores, load average '
+    rows = [realtime_row(args.duration, domain + 2 + i, mode == 'composed', prio, args.dt)
+            for i, (mode, prio) in enumerate((m, q) for m in args.modes for q in args.priorities)]
+    print(f'realtime motor_switching, dt = {args.dt * 1e3:g} ms, {args.duration:g} s; {os.cpu_count()} cores, load average '
           f'{os.getloadavg()[0]:.2f} (1 min) at the end')
     print(f'naive rclpy ping-pong (bench/pingpong.py): {naive:.0f} round trips/s; lockstep motor_position '
           f'--no-record: {lockstep:.0f} steps/s = {lockstep / naive:.2f} x ping-pong')
@@ -178,7 +184,7 @@ def main() -> int:
     if args.wakeup:
         print('bare 1 kHz loop in one process, 5 s (lateness of each wake-up, ms): how, SCHED_FIFO priority, '
               'wake-ups, p50, p99, max')
-        for how, prio, text in wakeup(5.0, args.priority, domain + 10):
+        for how, prio, text in wakeup(5.0, max(args.priorities), domain + 10):
             print(f'  {how:<7}{prio:>4}  {text}')
     return 0
 

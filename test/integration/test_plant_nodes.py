@@ -45,6 +45,7 @@ def check_lockstep(states, commands, plant: str, steps: int, inputs: int) -> Non
     assert states[-1].final and not any(s.final for s in states[:-1])
     assert all(len(c.input) == inputs and all(math.isfinite(u) for u in c.input) for c in commands)
     assert states[-1].commands_missed == states[-1].commands_rejected == 0
+    assert {s.lateness for s in states} == {0.0}, 'lockstep: no state is late'
 
 
 def test_tanks_plant_with_a_scheduled_leak(ros_env, tmp_path):
@@ -114,6 +115,8 @@ def test_every_plant_node_runs_in_realtime(ros_env, tmp_path, scenario, options,
         assert final.step == round(1.0 / dt)
     assert len(read(bag, '/plant/command')) > 0.5 * final.step
     assert time.monotonic() - start > 1.0
+    # each state's lateness is a wall-clock delay; the loop starts with state 0, never late
+    assert states[0].lateness == 0.0 and all(math.isfinite(s.lateness) and s.lateness >= 0.0 for s in states)
 
 
 def test_infeasible_tank_levels_are_refused_at_start_and_live(ros_env, tmp_path, spawn, probe):
