@@ -40,10 +40,19 @@ demo: setup
 
 # The integration tests one at a time (real nodes over DDS, timing on a 2-core machine), then
 # the unit tests (no ROS, CPU-bound) on every core; the exit status fails if either failed.
+# The colcon workspace test runs beside the other integration tests, its compilers at idle
+# priority (they take only the CPU time the nodes leave, about 150 s of it), its output
+# printed after theirs.
+COLCON_TEST := test/integration/test_colcon_workspace.py
 test: setup-test
-	$(BIN)/python -m pytest test/integration; integration=$$?; \
+	@colcon=$$(mktemp -d); \
+	HOSM_BUILD_BESIDE_TESTS=1 $(BIN)/python -m pytest -p no:cacheprovider --basetemp "$$colcon/tmp" \
+	    $(COLCON_TEST) > "$$colcon/log" 2>&1 & \
+	pid=$$!; \
+	$(BIN)/python -m pytest test/integration --ignore=$(COLCON_TEST); integration=$$?; \
+	wait $$pid; workspace=$$?; cat "$$colcon/log"; rm -rf "$$colcon"; \
 	$(BIN)/python -m pytest -n auto test/unit; unit=$$?; \
-	exit $$(( integration || unit ))
+	exit $$(( integration || workspace || unit ))
 
 bench: setup
 	$(PIP) -r bench/requirements.txt -c constraints.txt

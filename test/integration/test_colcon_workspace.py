@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -17,7 +18,20 @@ pytestmark = pytest.mark.ros
 MODULES = ('hosm_msgs.msg', 'hosm_ros', 'hosm_ros.nodes.plant', 'hosm_ros.nodes.controller',
            'hosm_ros.nodes.recorder', 'hosm_ros.control.khan', 'hosm_ros.bag.writer', 'hosm_ros.cli.main',
            'plant_sim.motor')
+#: Set by ``make test``, which runs this test beside the other integration tests: the build then
+#: runs at idle priority (it takes only the CPU time their nodes leave, so their timing is theirs)
+#: and may take as long as they do.
+BESIDE = os.environ.get('HOSM_BUILD_BESIDE_TESTS') == '1'
 CHECK_IMPORTS = '; '.join(['import importlib'] + [f'print(importlib.import_module(\\"{m}\\").__file__)' for m in MODULES])
+
+
+def idle_priority() -> None:
+    """In the build's process, inherited by make and the compilers: Linux's SCHED_IDLE (CPU time
+    only when no other process wants it), else the lowest nice value."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):
+        os.nice(19)
 
 
 def test_colcon_build_installs_where_ros_tools_look(tmp_path, ros_env):
@@ -31,10 +45,17 @@ def test_colcon_build_installs_where_ros_tools_look(tmp_path, ros_env):
             (src / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(ROOT / name, src / name)
     env = dict(ros_env, PATH=f'{sys.prefix}/bin:{ros_env["PATH"]}', CMAKE_PREFIX_PATH=sys.prefix)
+    # colcon gives make -jN -lN (N cores) unless MAKEFLAGS says otherwise: with -l, make starts
+    # one compiler at a time while the load average is above N, as it is while the other tests'
+    # nodes run beside it, or just after them (measured on the 2-core machine: this whole test
+    # 158 s at load 0-2.5; the message package's build alone 13 min at load 12-14, one compiler
+    # at a time). The same build, without the load limit.
+    env.setdefault('MAKEFLAGS', f'-j{os.cpu_count() or 1}')
     build = subprocess.run(
         ['colcon', 'build', '--paths', 'src/hosm_ros', 'src/hosm_ros/msg_defs',
          '--cmake-args', f'-DPython3_EXECUTABLE={sys.executable}', '-DBUILD_TESTING=OFF'],
-        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=1800 if BESIDE else 600,
+        preexec_fn=idle_priority if BESIDE else None)
     assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
     install = tmp_path / 'install'
     for path in ('hosm_ros/lib/hosm_ros/motor_plant', 'hosm_ros/lib/hosm_ros/controller',

@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from conftest import assert_clean_exit, executable, hosm
+from conftest import assert_clean_stop, executable, hosm
 
 pytestmark = pytest.mark.ros
 
@@ -80,5 +80,4 @@ def test_advisories_are_reported_not_refused(controllers):
 
 def test_the_nodes_stop_cleanly(controllers):
     _, procs = controllers
-    for proc in procs.values():
-        assert_clean_exit(proc, proc.stop())
+    assert_clean_stop(list(procs.values()))
