@@ -3,7 +3,8 @@
 ``run(node_factory)`` initialises rclpy without its own signal handlers, installs handlers
 for SIGINT and SIGTERM that only ask the node to stop, spins until then (or until the node
 says it has finished), lets the node finish its work (the recorder drains and closes its
-bag) and shuts down without a traceback.
+bag) and shuts down without a traceback. ``run_members`` does the same for several nodes in one
+process and one executor (the ``container`` executable, ``hosm launch --composed``).
 """
 
 from __future__ import annotations
