@@ -34,9 +34,9 @@ SCENARIO = 'motor_switching'
 DURATION = 0.6
 #: The supervisor's schedule shortened to the run: khan -> pid at step 200, pid -> khan at 400.
 OVERRIDES = {'supervisor': {'schedule_times': [0.2, 0.4]}}
-#: Wall-clock bound of the three runs together (30-50 s measured on the 2-core machine at load
-#: averages of 10-20, mostly the nodes' start-up).
-RUN_TIMEOUT = 120.0
+#: Wall-clock bound of the three runs together (30-75 s measured on the 2-core machine at load
+#: averages of 10-17, mostly the start-up of their 15 node processes).
+RUN_TIMEOUT = 150.0
 
 
 @dataclass
