@@ -34,8 +34,8 @@ SCENARIO = 'motor_switching'
 DURATION = 0.6
 #: The supervisor's schedule shortened to the run: khan -> pid at step 200, pid -> khan at 400.
 OVERRIDES = {'supervisor': {'schedule_times': [0.2, 0.4]}}
-#: Wall-clock bound of the three runs together (30-75 s measured on the 2-core machine at load
-#: averages of 10-17, mostly the start-up of their 15 node processes).
+#: Wall-clock bound of the three runs together (30-100 s measured on the 2-core machine at load
+#: averages of 10-40, mostly the start-up of their 15 node processes).
 RUN_TIMEOUT = 150.0
 
 
