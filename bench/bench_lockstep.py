@@ -110,10 +110,13 @@ def main() -> int:
     load_before, started = os.getloadavg(), time.monotonic()
     naive: list[float] = []
     rates: dict[Case, list[float]] = {case: [] for case in rows}
-    for _ in range(args.repeats):
+    for round_ in range(1, args.repeats + 1):
         naive.append(pingpong.measure(args.duration))
+        print(f'round {round_}: ping-pong {naive[-1]:.0f} round trips/s', file=sys.stderr, flush=True)
         for case in rows:
             rates[case].append(run(case, args.duration))
+            print(f'round {round_}: {case.label}, {case.mode}: {rates[case][-1]:.0f} steps/s', file=sys.stderr,
+                  flush=True)
     load_after = os.getloadavg()
     base = statistics.median(naive)
     print(f'lockstep, dt = 1 ms, {args.duration:g} s of sim time a run ({args.duration:g} s of ping-pong), '

@@ -11,16 +11,37 @@ from pathlib import Path
 
 import pytest
 
-from conftest import executable, hosm, hosm_together, launch_env
+from conftest import HosmRun, executable, hosm, hosm_together, launch_env
 from hosm_ros.bag.reader import messages
 
 pytestmark = pytest.mark.ros
 
 
+#: Launches that one test each checks, started beside the module's runs (each on a domain of its
+#: own) so that their start-up and discovery overlap: the name, then the arguments after the bag.
+BESIDE = {
+    'selected': ['motor_position', '--duration', '0.6', '--no-summary', '--timeout', '60',
+                 '--set', 'recorder:topic_regex=^/plant/', '--set', 'recorder:max_bag_duration=0.2',
+                 '--set', 'recorder:storage=sqlite3', '--set', 'recorder:compression=zstd'],
+    'no_plant': ['motor_position', '--set', 'motor_plant:dt=-1', '--timeout', '60'],
+}
+
+
 @pytest.fixture(scope='module')
-def runs(tmp_path_factory):
+def beside(tmp_path_factory):
+    """The :data:`BESIDE` launches, started now: each one's bag path and its run."""
+    folder = tmp_path_factory.mktemp('beside')
+    started = {name: (folder / name, HosmRun(['launch', args[0], '--bag', str(folder / name), *args[1:]],
+                                              launch_env())) for name, args in BESIDE.items()}
+    yield started
+    for _, run in started.values():
+        run.kill()
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory, beside):
     """The motor scenario twice for 3 s, at the same time, each run on its own domain: the thesis
-    gains, and a larger lambda."""
+    gains, and a larger lambda (with the :data:`BESIDE` launches going on)."""
     folder = tmp_path_factory.mktemp('bags')
     bags = {'thesis': [], 'lam035': ['--set', 'controller:lam=0.35']}
     results = hosm_together([['launch', 'motor_position', '--duration', '3', '--bag', str(folder / name),
@@ -140,11 +161,9 @@ def test_a_recorder_that_cannot_write_stops_alone(spawn, probe, tmp_path):
     assert plant.popen.poll() is None and controller.popen.poll() is None
 
 
-def test_recorder_topic_selection_and_splits(tmp_path, ros_env):
-    bag = tmp_path / 'selected'
-    result = hosm('launch', 'motor_position', '--duration', '0.6', '--bag', str(bag), '--no-summary', '--timeout', '60',
-                  '--set', 'recorder:topic_regex=^/plant/', '--set', 'recorder:max_bag_duration=0.2',
-                  '--set', 'recorder:storage=sqlite3', '--set', 'recorder:compression=zstd', env=ros_env, timeout=120)
+def test_recorder_topic_selection_and_splits(beside):
+    bag, run = beside['selected']
+    result = run.result(120)
     assert result.returncode == 0, result.stderr[-2000:]
     from hosm_ros.bag.reader import info as bag_info
     bag_meta = bag_info(bag)
@@ -156,11 +175,10 @@ def test_recorder_topic_selection_and_splits(tmp_path, ros_env):
     assert stamps[-1][0] == 600_000_000
 
 
-def test_a_run_whose_plant_fails_at_start_reports_its_bag_without_a_traceback(ros_env, tmp_path):
+def test_a_run_whose_plant_fails_at_start_reports_its_bag_without_a_traceback(beside, ros_env):
     """The plant refuses its dt at start: the bag holds no plant state, and the launcher says so."""
-    bag = tmp_path / 'no_plant'
-    result = hosm('launch', 'motor_position', '--bag', str(bag), '--set', 'motor_plant:dt=-1', '--timeout', '60',
-                  env=ros_env, timeout=120)
+    bag, run = beside['no_plant']
+    result = run.result(120)
     assert result.returncode == 1, result.stdout + result.stderr
     assert 'Traceback' not in result.stdout + result.stderr
     assert 'dt' in result.stderr and 'plant exited with code' in result.stdout
