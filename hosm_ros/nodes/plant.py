@@ -44,8 +44,9 @@ does not come within ``stall_timeout`` ends with that reason (exit code 3).
   them, so that the node's callbacks (and, composed, the other nodes') still run.
 
 What a state costs on the critical path: the reused PlantState (its constant fields, the names,
-the run id, set once) gets the step's values and goes out first; ``/clock`` and ``plant/signals``
-follow it, then the bookkeeping (progress, subscriber counts).
+the run id, set once) gets the step's values and goes out right after ``/clock`` (which gives a
+recorder the step's time), ``plant/signals`` after it, then the bookkeeping (progress,
+subscriber counts).
 """
 
 from __future__ import annotations
@@ -283,13 +284,19 @@ class PlantNode(HosmNode):
         msg.input, msg.disturbance = _doubles(sim.u), _doubles(sim.d)
 
     def _send_state(self, lateness: float) -> bool:
-        """Publish the filled state (first: the controllers wait for it), then /clock and
-        plant/signals, then the bookkeeping; whether it was the final state."""
+        """Publish /clock, the filled state (the controllers wait for it) and plant/signals, then
+        the bookkeeping; whether it was the final state.
+
+        /clock goes first although nobody in the loop reads it: a recorder stamps each message
+        with the last /clock it has (as ``ros2 bag record --use-sim-time`` does), so state k and
+        the commands answering it are logged at t_k, where viewers plot them by log time. After
+        the state it would log state k at t_(k-1), and up to 18 ms off under load (measured).
+        """
         msg = self._state_msg
         msg.commands_missed, msg.commands_late, msg.commands_rejected = self.missed, self.late, self.rejected
         msg.lateness = lateness
-        self._state_pub.publish(msg)
         self._clock_pub.publish(self._clock_msg)
+        self._state_pub.publish(msg)
         if self._signals_pub.get_subscription_count():
             self._publish_signals(msg)
         self._last_publish = self._awaiting_since = now = time.monotonic()
