@@ -47,8 +47,10 @@ def test_run_errors_and_usage(ros_env):
         'usage: hosm run [-h] [--prefix PREFIX] [package_name] executable_name ...'), helped.stdout
     line = assert_user_error(hosm('run', 'motr_plant', env=ros_env), 'run',
                              "no executable 'motr_plant' in package hosm_ros (did you mean 'motor_plant'",
-                             'available: abs_plant, controller')
-    assert 'hosm,' not in line and not line.rstrip().endswith('hosm')       # the command is no node executable
+                             'available: abs_plant, ')
+    available = line.split('available: ')[1].rstrip().split(', ')
+    assert available == sorted(available) and {'controller', 'motor_plant', 'supervisor'} <= set(available), line
+    assert 'hosm' not in available                                      # the command is no node executable
     assert_user_error(hosm('run', 'no_such_package', 'talker', env=ros_env), 'run',
                       "package 'no_such_package' not found")
 
@@ -60,25 +62,35 @@ def test_run_passes_the_prefix_and_every_argument_through(ros_env):
     assert result.stdout.split() == ['prefixed', executable('motor_plant'), '-h', '--ros-args']
 
 
+def together(env: dict[str, str], *commands: list[str]) -> list[subprocess.CompletedProcess[str]]:
+    """Independent hosm commands, two at a time (each is mostly Python start-up, on 2 cores)."""
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        return list(pool.map(lambda words: hosm(*words, env=env, timeout=120.0), commands))
+
+
 def test_launch_refuses_bad_arguments_before_the_banner(ros_env, tmp_path):
     bags = tmp_path / 'bags'
-
-    def launch(*argv: str) -> subprocess.CompletedProcess[str]:
-        return hosm('launch', *argv, '--bag-dir', str(bags), '--timeout', '30', env=ros_env)
-
-    line = assert_user_error(launch('motor_postion'), 'launch', "no scenario 'motor_postion' (did you mean "
+    tail = ['--bag-dir', str(bags), '--timeout', '30']
+    (typo, missing, no_value, no_node, no_name, duration, domain, bare, mode) = together(
+        ros_env, ['launch', 'motor_postion', *tail], ['launch', str(tmp_path / 'missing.yaml'), *tail],
+        ['launch', 'motor_position', '--set', 'controller', *tail],
+        ['launch', 'motor_position', '--set', 'contoller:u0=0.3', *tail],
+        ['launch', 'motor_position', '--set', 'controller:uo=0.3', *tail],
+        ['launch', 'motor_position', '--duration', '-1', *tail],
+        ['launch', 'motor_position', '--domain', 'somewhere', *tail], ['launch'],
+        ['launch', 'motor_position', '--mode', 'fast', *tail])
+    line = assert_user_error(typo, 'launch', "no scenario 'motor_postion' (did you mean "
                              "'motor_position'", 'hosm launch --list lists them')
     assert sum(name in line for name in SCENARIOS) <= 3, line                # close matches, not all the names
-    assert_user_error(launch(str(tmp_path / 'missing.yaml')), 'launch', 'no scenario file')
-    assert_user_error(launch('motor_position', '--set', 'controller'), 'launch', "--set takes NODE:NAME=VALUE")
-    assert_user_error(launch('motor_position', '--set', 'contoller:u0=0.3'), 'launch',
+    assert_user_error(missing, 'launch', 'no scenario file')
+    assert_user_error(no_value, 'launch', "--set takes NODE:NAME=VALUE")
+    assert_user_error(no_node, 'launch',
                       "names no node of scenario motor_position: 'contoller' (did you mean 'controller'")
-    assert_user_error(launch('motor_position', '--set', 'controller:uo=0.3'), 'launch',
-                      "node controller has no parameter 'uo' (did you mean 'u0'?)")
-    assert_user_error(launch('motor_position', '--duration', '-1'), 'launch', '--duration must be > 0')
-    assert_user_error(launch('motor_position', '--domain', 'somewhere'), 'launch', '--domain takes auto, env')
-    assert_usage_error(hosm('launch', env=ros_env), 'launch', 'the following arguments are required: scenario')
-    assert_usage_error(launch('motor_position', '--mode', 'fast'), 'launch', "invalid choice: 'fast'")
+    assert_user_error(no_name, 'launch', "node controller has no parameter 'uo' (did you mean 'u0'?)")
+    assert_user_error(duration, 'launch', '--duration must be > 0')
+    assert_user_error(domain, 'launch', '--domain takes auto, env')
+    assert_usage_error(bare, 'launch', 'the following arguments are required: scenario')
+    assert_usage_error(mode, 'launch', "invalid choice: 'fast'")
     assert not bags.exists()
 
 
@@ -95,12 +107,13 @@ def test_launch_list_and_scenarios_give_one_line_per_scenario(ros_env):
 
 
 def test_bag_and_param_errors_keep_the_convention(ros_env, tmp_path):
-    assert_user_error(hosm('bag', 'info', str(tmp_path / 'nothing'), env=ros_env), 'bag info',
-                      str(tmp_path / 'nothing'))
-    assert_usage_error(hosm('bag', 'info', env=ros_env), 'bag info', 'the following arguments are required: bag')
-    assert_usage_error(hosm('bag', 'frobnicate', env=ros_env), 'bag', "invalid choice: 'frobnicate'")
-    assert_usage_error(hosm('param', 'get', env=ros_env), 'param get', 'the following arguments are required')
-    assert_usage_error(hosm('lunch', env=ros_env), '', "invalid choice: 'lunch'")
+    nothing, info, verb, get, lunch = together(ros_env, ['bag', 'info', str(tmp_path / 'nothing')], ['bag', 'info'],
+                                               ['bag', 'frobnicate'], ['param', 'get'], ['lunch'])
+    assert_user_error(nothing, 'bag info', str(tmp_path / 'nothing'))
+    assert_usage_error(info, 'bag info', 'the following arguments are required: bag')
+    assert_usage_error(verb, 'bag', "invalid choice: 'frobnicate'")
+    assert_usage_error(get, 'param get', 'the following arguments are required')
+    assert_usage_error(lunch, '', "invalid choice: 'lunch'")
 
 
 def test_version_and_the_top_level_help(ros_env):
@@ -131,8 +144,7 @@ def test_every_verb_answers_help(ros_env):
     every = _verbs()
     assert ['run'] in every and ['bag', 'reindex'] in every and ['param', 'load'] in every and ['scenarios'] in every
     verbs = [words for words in every if len(words) == 1] + [['bag', 'info'], ['param', 'set']]
-    with ThreadPoolExecutor(max_workers=3) as pool:
-        results = list(pool.map(lambda words: hosm(*words, '--help', env=ros_env), verbs))
+    results = together(ros_env, *([*words, '--help'] for words in verbs))
     for words, result in zip(verbs, results):
         assert result.returncode == 0, (words, result.stderr)
         assert result.stdout.startswith(f'usage: hosm {" ".join(words)} '), (words, result.stdout[:200])
