@@ -12,13 +12,13 @@ typed by ``get_parameter_value``. The hosm side is the ``hosm param`` command.
 from __future__ import annotations
 
 import math
-import subprocess
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
 import yaml
 
-from conftest import ROOT, assert_clean_exit, executable, hosm
+from conftest import ROOT, assert_clean_exit, assert_clean_stop, executable, hosm
 from hosm_ros.cli.param import RESEND
 
 pytestmark = pytest.mark.ros
@@ -113,17 +113,11 @@ def read_only_names(ros2: Ros2Param, node: str) -> set[str]:
     return {n for n, d in zip(names, ros2.describe(node, names)) if d.read_only}
 
 
-def hosm_all(commands: list[list[str]], env: dict[str, str], timeout: float = 120.0, batch: int = 4) -> list:
-    """Run hosm commands a few at a time (each mostly waits for discovery); their results."""
-    results = []
-    for first in range(0, len(commands), batch):
-        group = commands[first:first + batch]
-        procs = [subprocess.Popen([executable('hosm'), *c], env=env, stdout=subprocess.PIPE,
-                                  stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL) for c in group]
-        for command, proc in zip(group, procs):
-            out, err = proc.communicate(timeout=timeout)
-            results.append(subprocess.CompletedProcess(command, proc.returncode, out, err))
-    return results
+def hosm_all(commands: list[list[str]], env: dict[str, str], timeout: float = 120.0, running: int = 4) -> list:
+    """Run hosm commands, ``running`` at a time (each mostly waits for discovery; the next starts
+    as soon as one ends); their results in order."""
+    with ThreadPoolExecutor(max_workers=running) as pool:
+        return list(pool.map(lambda command: hosm(*command, env=env, timeout=timeout), commands))
 
 
 def assert_round_trips(ros2: Ros2Param, nodes: list[str], workdir: Path, env: dict[str, str]) -> dict[str, str]:
@@ -180,8 +174,7 @@ def test_every_plant_model_round_trips(spawn, ros2, ros_env, tmp_path):
     procs = start_nodes(spawn, nodes)
     dumps = assert_round_trips(ros2, [f'/{name}' for name in nodes], tmp_path, ros_env)
     assert_starts_from_dump(ros2, spawn, dumps['/plant_abs'], '/plant_abs', 'plant', tmp_path)
-    for proc in procs.values():
-        assert_clean_exit(proc, proc.stop())
+    assert_clean_stop(list(procs.values()))
 
 
 def test_every_control_law_round_trips(spawn, ros2, ros_env, tmp_path):
@@ -190,8 +183,7 @@ def test_every_control_law_round_trips(spawn, ros2, ros_env, tmp_path):
     procs = start_nodes(spawn, nodes)
     dumps = assert_round_trips(ros2, [f'/{law}' for law in nodes], tmp_path, ros_env)
     assert_starts_from_dump(ros2, spawn, dumps['/super_twisting'], '/super_twisting', 'controller', tmp_path)
-    for proc in procs.values():
-        assert_clean_exit(proc, proc.stop())
+    assert_clean_stop(list(procs.values()))
 
 
 def test_scenario_nodes_supervisor_and_recorder_round_trip(spawn, ros2, ros_env, tmp_path):
@@ -219,8 +211,7 @@ def test_scenario_nodes_supervisor_and_recorder_round_trip(spawn, ros2, ros_env,
     assert plant['dt'] == 0.0001
     for name, exe in (('controller', 'controller'), ('supervisor', 'supervisor')):
         assert_starts_from_dump(ros2, spawn, dumps[name], f'/{name}', exe, tmp_path)
-    for proc in procs.values():
-        assert_clean_exit(proc, proc.stop())
+    assert_clean_stop(list(procs.values()))
 
 
 # -- a running loop -------------------------------------------------------------------------
