@@ -131,6 +131,10 @@ def _doubles(values: np.ndarray) -> array.array:
 
 
 class PlantNode(HosmNode):
+    #: The realtime stepping thread, once the clock has started (a node whose construction
+    #: failed has none, and is still destroyed by rclpy's shutdown).
+    _stepper: threading.Thread | None = None
+
     def __init__(self, default_model: str = 'motor', node_name: str = 'plant', **kwargs: Any):
         super().__init__(node_name, **kwargs)
         node = SchemaParameters(self, NODE_SCHEMA, self._settings_changed, defaults={'model': default_model})
@@ -180,7 +184,6 @@ class PlantNode(HosmNode):
         # realtime: the stepping thread and the subscription's callback share the simulation
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self._stepper: threading.Thread | None = None
         self._pending = False              # realtime: the next state is integrated, not yet published
         self._final_published = False
         self.create_subscription(ControlCommand, COMMAND_TOPIC, self._on_command, DATA_QOS)
@@ -466,9 +469,11 @@ class PlantNode(HosmNode):
             time.sleep(0)       # let a waiting thread have the interpreter between two steps
 
     def _stop_stepper(self) -> None:
-        self._stop.set()
         stepper = self._stepper
-        if stepper is not None and stepper is not threading.current_thread():
+        if stepper is None:
+            return
+        self._stop.set()
+        if stepper is not threading.current_thread():
             stepper.join(timeout=2 * STEPPER_POLL + ACK_TIMEOUT * 3)
 
     def on_stop(self, executor: Executor) -> None:
