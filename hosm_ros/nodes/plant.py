@@ -40,8 +40,9 @@ does not come within ``stall_timeout`` ends with that reason (exit code 3).
   priority above the process (a choice: ``hosm launch --rt-priority N`` gives every node N, and
   a woken thread does not preempt a running one of equal priority, so a controller or the
   recorder computing at the due time would delay the state by its callback). A stepping thread
-  that has fallen behind integrates every period it owes, yielding the interpreter between
-  them, so that the node's callbacks (and, composed, the other nodes') still run.
+  that has fallen behind integrates every period it owes, pausing briefly between them, so
+  that the node's callbacks, the other nodes and (composed) the other nodes' callbacks still
+  run; a stop that catches it in a publish ends it quietly.
 
 What a state costs on the critical path: the reused PlantState (its constant fields, the names,
 the run id, set once) gets the step's values and goes out right after ``/clock`` (which gives a
@@ -122,6 +123,9 @@ TICK = 0.02
 #: Longest sleep of the realtime stepping thread before it looks whether it must stop (a choice:
 #: a node asked to stop waits at most this long for the thread).
 STEPPER_POLL = 0.05
+#: Wall-clock seconds the stepping thread pauses between two steps it owes when it has fallen
+#: behind (a choice: a twentieth of a 1 kHz period, enough for the kernel to run another thread).
+BEHIND_PAUSE = 5e-5
 SIM_SCHEMA = Schema.from_dataclass(SimulationSettings)
 
 
@@ -455,18 +459,27 @@ class PlantNode(HosmNode):
             if wait > 0:
                 time.sleep(min(wait, STEPPER_POLL))
                 continue
-            with self._lock:
-                if not self._pending:
-                    self.missed += 1
-                    self._step(self._held_u)
-                    self._fill_state()
-                self._pending = False
-                self._due_step += 1
-                final = self._send_state(time.monotonic() - due)
+            try:
+                with self._lock:
+                    if not self._pending:
+                        self.missed += 1
+                        self._step(self._held_u)
+                        self._fill_state()
+                    self._pending = False
+                    self._due_step += 1
+                    final = self._send_state(time.monotonic() - due)
+            except Exception:   # noqa: BLE001  (re-raised unless the node is being torn down)
+                if self._stop.is_set() or not self.context.ok():
+                    return      # a stop caught the thread in a publish: nothing more to send
+                raise
             if final:
                 self._finish()
                 return
-            time.sleep(0)       # let a waiting thread have the interpreter between two steps
+            if self._clock_start + self._due_step * self.dt <= time.monotonic():
+                # behind: the next state is due already. A real pause, not a bare yield: under
+                # SCHED_FIFO a yield keeps the core (and the interpreter) from every thread of a
+                # lower priority, which is the node's own executor and every other node.
+                time.sleep(BEHIND_PAUSE)
 
     def _stop_stepper(self) -> None:
         stepper = self._stepper
