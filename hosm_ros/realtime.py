@@ -80,3 +80,19 @@ def apply_from_environment(environ: Mapping[str, str] | None = None) -> str:
         ``HOSM_RT_PRIORITY`` is not an integer in 0..99.
     """
     return apply_priority(requested(environ))
+
+
+def raise_thread_priority() -> None:
+    """Under ``SCHED_FIFO``, put the calling thread one priority above its process's (Linux
+    schedules threads: pid 0 is this thread), for a thread that must not wait behind the
+    process's other threads (the realtime plant's stepping thread); otherwise, or where not
+    permitted, leave it as it is (the process's priority, which :func:`apply_priority` reported on).
+    """
+    if not hasattr(os, 'sched_getscheduler') or os.sched_getscheduler(0) != os.SCHED_FIFO:
+        return
+    priority = os.sched_getparam(0).sched_priority
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO,
+                              os.sched_param(min(priority + 1, os.sched_get_priority_max(os.SCHED_FIFO))))
+    except OSError:
+        pass

@@ -55,7 +55,6 @@ from __future__ import annotations
 import array
 import dataclasses
 import importlib
-import os
 import threading
 import time
 from dataclasses import dataclass
@@ -68,6 +67,7 @@ from rclpy.executors import Executor
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from hosm_msgs.msg import ControlCommand, PlantState
+from hosm_ros import realtime
 from hosm_ros.nodes.common import CLOCK_TOPIC, COMMAND_TOPIC, DATA_QOS, STATE_TOPIC, HosmNode, run
 from hosm_ros.nodes.params import SchemaParameters
 from hosm_ros.runs import ADVICE, RunFilter, new_run_id
@@ -452,7 +452,7 @@ class PlantNode(HosmNode):
     def _realtime_loop(self) -> None:
         """The stepping thread: publish each state at its due time (integrating it then if its
         command has not come), until the final state or a stop."""
-        _raise_thread_priority()
+        realtime.raise_thread_priority()
         while not self._stop.is_set():
             due = self._clock_start + self._due_step * self.dt     # only this thread moves _due_step
             wait = due - time.monotonic()
@@ -495,19 +495,6 @@ class PlantNode(HosmNode):
     def destroy_node(self) -> None:
         self._stop_stepper()
         super().destroy_node()
-
-
-def _raise_thread_priority() -> None:
-    """Under ``SCHED_FIFO``, put the calling thread one priority above the process's (Linux
-    schedules threads: pid 0 is this thread); otherwise, or where not permitted, leave it."""
-    if not hasattr(os, 'sched_getscheduler') or os.sched_getscheduler(0) != os.SCHED_FIFO:
-        return
-    priority = os.sched_getparam(0).sched_priority
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(min(priority + 1, os.sched_get_priority_max(
-            os.SCHED_FIFO))))
-    except OSError:
-        pass        # keeps the process's priority, which HOSM_RT_PRIORITY reported on
 
 
 def _serve(executable: str, args: list[str] | None) -> int:

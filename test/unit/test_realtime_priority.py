@@ -54,3 +54,22 @@ def test_applying_sets_sched_fifo_or_says_why_not() -> None:
 
 def test_zero_applies_nothing() -> None:
     assert realtime.apply_priority(0) == ''
+
+
+@pytest.mark.skipif(not hasattr(os, 'sched_setscheduler'), reason='no sched_setscheduler on this system')
+def test_a_raised_thread_runs_one_priority_above_its_process() -> None:
+    line, process, raised, plain = _in_child(
+        'import os, threading\n'
+        'from hosm_ros import realtime\n'
+        'print(realtime.apply_priority(7))\n'
+        'print(os.sched_getparam(0).sched_priority)\n'
+        'seen = []\n'
+        'def raised():\n'
+        '    realtime.raise_thread_priority(); seen.append(os.sched_getparam(0).sched_priority)\n'
+        't = threading.Thread(target=raised); t.start(); t.join()\n'
+        'print(seen[0])\n'
+        'print(os.sched_getparam(0).sched_priority)\n').splitlines()
+    if line.startswith(realtime.APPLIED):
+        assert (int(process), int(raised), int(plain)) == (7, 8, 7), 'only the raised thread moves up'
+    else:
+        assert int(process) == int(raised) == int(plain) == 0, 'without SCHED_FIFO nothing is raised'
