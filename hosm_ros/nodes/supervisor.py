@@ -113,6 +113,7 @@ class SupervisorNode(HosmNode):
         self._forwarded = -1
         self._observers_checked_at = 0.0
         self._no_plant_reported = False
+        self._unreachable_reported = False
         self._last_event = ''
         self._plant_pub = self.create_publisher(ControlCommand, COMMAND_TOPIC, DATA_QOS)
         self._forwarded_msg = ControlCommand()
@@ -355,6 +356,24 @@ class SupervisorNode(HosmNode):
         """Before the first command: the required subscribers listen, or start_timeout passed."""
         return self.gate_open(self.gate, self._observer_counts(), self.settings.start_timeout)
 
+    def _switches_reachable(self) -> bool:
+        """Before the first command: the set_active service of every controller that has answered
+        is matched (discovery matches a service's topics apart from the command topic; in realtime
+        a switch asked for before then would wait command_timeout while the plant moves on), or
+        start_timeout passed since the first state (then the run starts, saying which it cannot reach)."""
+        if self._unreachable_reported or self._first_state_at is None:
+            return True
+        unmatched = [c for c in self._set_active if self.board.ready(c) and not self._set_active[c].service_is_ready()]
+        if not unmatched:
+            return True
+        limit = self.settings.start_timeout
+        if not limit or time.monotonic() - self._first_state_at <= limit:
+            return False
+        self._unreachable_reported = True
+        self.get_logger().warning(f'set_active of {", ".join(unmatched)} not matched after {limit:g} s (wall): '
+                                  'starting anyway; a switch to them waits for it')
+        return True
+
     def _try_forward(self) -> None:
         """Forward the active controller's command for the state the plant waits for, or carry
         out the switch due at it, as soon as everyone it needs has answered that state."""
@@ -365,7 +384,7 @@ class SupervisorNode(HosmNode):
         if k <= self._forwarded:
             return
         starting = self.run.state is STARTING
-        if starting and not self._observers_ready():
+        if starting and not (self._observers_ready() and self._switches_reachable()):
             return
         if starting and self.board.due(k) is None:
             self._start_with_another(k)
