@@ -13,7 +13,9 @@ the command in force and the state (``takeover``) and answers with its command f
 which is forwarded; the jump of ``u`` is measured and recorded. The active controller fails
 when it stops answering (``command_timeout``), sends a non-finite command, or its sliding
 variable leaves the envelope; the supervisor then hands over to ``fallback_controller`` at
-once. Its status (``~/status``, transient local: the ``STATE_*`` constants per controller) and
+once. Without a ready fallback the run is halted (the plant waits in lockstep, holds the
+command in realtime) until a controller is switched to or one answers again: then the
+fallback, or else the one that answered, takes over, bumpless. Its status (``~/status``, transient local: the ``STATE_*`` constants per controller) and
 every request, switch and fault (``~/events``) are recorded.
 
 The states of the controllers and of the run, their transitions, the start rule (a controller
@@ -323,7 +325,19 @@ class SupervisorNode(HosmNode):
             elif left is MISSING:
                 self._event('recovered', 'fault', name, name, False, msg.step, math.nan,
                             f'{name} answers (it was missing at the start)')
+            if left in (FAILED, MISSING) and self.run.state is HALTED:
+                self._resume(name)
         self._try_forward()
+
+    def _resume(self, recovered: str) -> None:
+        """A halted run (nobody in charge) goes on once a controller answers again: the fallback
+        if it is ready, else ``recovered``, takes over bumpless at the state the plant waits for
+        (unless a switch is asked for already)."""
+        if self.board.pending:
+            return
+        fallback = self.settings.fallback_controller
+        target = fallback if fallback and self.board.ready(fallback) else recovered
+        self._request(target, None, True, 'fault')
 
     def _on_status(self, name: str, msg: ControllerStatus) -> None:
         verdict = self.runs.controller_message(msg.run_id, f'/{name}/status')
@@ -536,7 +550,8 @@ class SupervisorNode(HosmNode):
     def _fault(self, name: str, reason: str, commands_usable: bool = False) -> None:
         """``name``, the active controller, failed. Hand over to the fallback; without one, a
         controller whose commands are still usable (an envelope fault) keeps commanding,
-        otherwise the plant waits (the run is halted until a controller is activated)."""
+        otherwise the plant waits (the run is halted until a controller is activated or answers
+        again, see :meth:`_resume`)."""
         if self.board.states.get(name) is not ACTIVE:
             return
         k = self._awaiting()
@@ -555,7 +570,7 @@ class SupervisorNode(HosmNode):
             self._try_forward()
         else:
             self.get_logger().error(f'{name} failed ({reason}) and no fallback is available: the plant waits '
-                                    'until a controller is activated')
+                                    'until a controller answers again or is activated')
 
     def _missing(self, name: str) -> None:
         """``name`` did not answer the plant's first state in time: not waited for any more; if

@@ -320,6 +320,53 @@ def test_a_controller_publishing_nan_is_never_passed_to_the_plant(ros_env, probe
     assert {c.controller for c in commands[back.effective_step:]} <= {'fake'}
 
 
+
+def test_a_halted_run_goes_on_once_its_controller_answers_again(ros_env, probe, running):
+    """No fallback: the only controller, the test's own 'fake', answers state 200 with NaN. The
+    run is halted (in lockstep the plant waits); the plant publishes the unanswered state again
+    after resend_period, fake answers it with a finite command and takes over again at step 200,
+    bumpless: the run goes on without anyone switching by hand."""
+    from hosm_msgs.msg import ControlCommand, PlantState, SupervisorEvent
+    from hosm_msgs.srv import SetActive
+    from hosm_ros.nodes.common import DATA_QOS
+    node = probe.node
+    pub = node.create_publisher(ControlCommand, '/fake/command', DATA_QOS)
+    answers: dict[int, int] = {}
+
+    def answer(state):
+        if state.final:
+            return
+        answers[state.step] = answers.get(state.step, 0) + 1
+        value = float('nan') if state.step == 200 and answers[200] == 1 else 0.1
+        pub.publish(ControlCommand(header=state.header, step=state.step, controller='fake', run_id=state.run_id,
+                                   input_names=list(state.input_names), input=[value]))
+
+    def set_active(request, response):
+        response.ok, response.message, response.command = True, 'fake', [0.1]
+        return response
+    node.create_subscription(PlantState, '/plant/state', answer, DATA_QOS)
+    node.create_service(SetActive, '/fake/set_active', set_active)
+    events = probe.collect(SupervisorEvent, '/supervisor/events')
+    states = probe.collect(PlantState, '/plant/state')
+    run = running('--set', 'supervisor:controllers=[fake]', '--set', 'supervisor:active_controller=fake',
+                  '--set', "supervisor:fallback_controller=''", '--set', 'supervisor:schedule_times=[]',
+                  '--set', 'supervisor:schedule_controllers=[]', '--set', 'motor_plant:resend_period=0.5',
+                  '--set', 'motor_plant:required_subscribers=5')
+    probe.spin_until(lambda: any(e.kind == 2 and e.source == 'fault' for e in events), 90, 'fake to take over again')
+    probe.spin_until(lambda: states and states[-1].step > 300, 60, 'steps after the halt')
+    run.stop()
+    fault = next(e for e in events if e.kind == 3)
+    assert fault.from_controller == 'fake' and fault.to_controller == '' and 'non-finite command' in fault.reason
+    recovered = next(e for e in events if e.kind == 4)
+    assert recovered.from_controller == 'fake' and recovered.effective_step == 200
+    resumed = next(e for e in events if e.kind == 2 and e.source == 'fault')
+    assert resumed.to_controller == 'fake' and resumed.effective_step == 200 and resumed.bumpless
+    assert answers[200] >= 2, 'state 200 was published again while the run was halted'
+    commands = read(run.bag, '/plant/command')
+    assert [c.step for c in commands] == list(range(len(commands))), 'no step lost or doubled by the halt'
+    assert len(commands) > 300 and all(math.isfinite(u) for c in commands for u in c.input)
+    assert {c.controller for c in commands} == {'fake'}
+
 def test_a_sliding_variable_outside_the_envelope_is_a_fault(ros_env, tmp_path):
     # Khan's s is far from 0 during the 200 deg step: with a tight envelope it is a fault at step 50
     bag = tmp_path / 'envelope'
