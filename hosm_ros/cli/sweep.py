@@ -26,11 +26,15 @@ EPILOG = """\
 specification (TARGET is NODE:PARAM, or NODE:PARAM[i] for entry i of a vector such as
 initial_state or reference; NODE may be "plant" or "controller" for the scenario's nodes):
   --grid TARGET=LO:HI:N      N values from LO to HI (both included); TARGET=V1,V2,... a list
-  --vary TARGET=uniform:LO:HI | normal:MEAN:STD | loguniform:LO:HI, with -n N and --seed S
+                             (numbers or names: plant:integrator=rk4,euler)
+  --grid TARGET,TARGET=...   one axis for several targets (motor_plant:dt,controller:dt=...)
+  --vary TARGET=uniform:LO:HI | normal:MEAN:STD | loguniform:LO:HI, with -n N and --seed S;
+                             an integer (the noise seed) draws with integers:LO:HI
   P% is the scenario's value changed by P percent (-20% is 0.8 times it); a STD of P% is
   P/100 of it. Grids and draws combine: every grid point gets the same N draws.
-  Only numbers of the plant model, its disturbances, simulation settings and initial
-  state, and of the controller's law and channels vary; dt and duration do not.
+  Any parameter of the plant's model, disturbances, simulation settings, initial state and
+  duration, and of the controller's law, channels and dt varies; runs that differ in dt, an
+  integrator, a choice or an integer are batched apart.
 
 a run alone: every row's "set" column holds its --set arguments at full precision:
   hosm launch SCENARIO <set>       (over ROS; or offline.simulate with those overrides)

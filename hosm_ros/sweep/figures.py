@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from hosm_ros.sweep.spec import Plan
+from hosm_ros.sweep.spec import Axis, Plan
 
 #: The figures the Monte Carlo histograms show, per channel.
 HISTOGRAMS = ('settling_time', 'overshoot_percent', 'iae', 'sup_s_after_convergence')
@@ -50,6 +50,16 @@ def _values(rows: Sequence[Mapping[str, Any]], column: str) -> np.ndarray:
     return np.array([math.nan if r.get(column) is None else float(r[column]) for r in rows])
 
 
+def _positions(ax, axis: Axis, which: str) -> np.ndarray:
+    """Where ``axis``'s values go on ``which`` ('x' or 'y'): the numbers themselves, or for
+    names and flags (an integrator, a choice) one place each, in the order given, labelled."""
+    if axis.numeric:
+        return np.array(axis.values, dtype=float)
+    places = np.arange(len(axis.values), dtype=float)
+    getattr(ax, f'set_{which}ticks')(places, [str(v) for v in axis.values])
+    return places
+
+
 def _grid_map(ax, plan: Plan, rows: Sequence[Mapping[str, Any]], column: str) -> None:
     from matplotlib.colors import LogNorm
     a, b = plan.axes
@@ -65,7 +75,7 @@ def _grid_map(ax, plan: Plan, rows: Sequence[Mapping[str, Any]], column: str) ->
     finite = value[np.isfinite(value)]
     log = len(finite) and finite.min() > 0 and finite.max() / finite.min() > LOG_SPAN
     norm = LogNorm(finite.min(), finite.max()) if log else None
-    x, y = np.array(b.values), np.array(a.values)
+    x, y = _positions(ax, b, 'x'), _positions(ax, a, 'y')
     mesh = ax.pcolormesh(x, y, np.ma.masked_invalid(value), shading='nearest', cmap='viridis', norm=norm)
     ax.figure.colorbar(mesh, ax=ax, label=column + (' (median over draws)' if plan.draws else ''))
     for (i, j) in np.ndindex(shape):
@@ -75,8 +85,8 @@ def _grid_map(ax, plan: Plan, rows: Sequence[Mapping[str, Any]], column: str) ->
                 ax.annotate(f'{share[i, j]:.0%}', (x[j], y[i]), fontsize=6, color='red', xytext=(3, 3),
                             textcoords='offset points')
     ax.grid(False)   # the cells are the grid
-    ax.set_xlabel(b.target.label)
-    ax.set_ylabel(a.target.label)
+    ax.set_xlabel(b.label)
+    ax.set_ylabel(a.label)
     ax.plot([], [], 'x', color='red', label='not converged' + (' in every draw' if plan.draws else ''))
     ax.legend(loc='upper right', fontsize=7)
 
@@ -84,13 +94,14 @@ def _grid_map(ax, plan: Plan, rows: Sequence[Mapping[str, Any]], column: str) ->
 def _grid_curve(ax, plan: Plan, rows: Sequence[Mapping[str, Any]], column: str) -> None:
     axis = plan.axes[0]
     specs = {r.index: r for r in plan.runs}
-    x = np.array([axis.values[specs[r['run']].point[0]] for r in rows])
+    places = _positions(ax, axis, 'x')
+    x = np.array([places[specs[r['run']].point[0]] for r in rows])
     v = _values(rows, column)
     ok = np.array([bool(r.get('converged')) for r in rows])
     ax.plot(x[ok], v[ok], 'o', ms=4, label='converged')
     ax.plot(x[~ok], np.where(np.isnan(v[~ok]), np.nanmax(v) if np.isfinite(v).any() else 0.0, v[~ok]), 'x',
             color='red', ms=7, label='not converged (NaN drawn at the top)')
-    ax.set_xlabel(axis.target.label)
+    ax.set_xlabel(axis.label)
     ax.set_ylabel(column)
     ax.legend(fontsize=7)
 

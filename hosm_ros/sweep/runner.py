@@ -85,10 +85,22 @@ def run_chunk(chunk: Chunk) -> list[Row]:
 
 def chunks(plan: spec.Plan, scenario: str, params: str | None, size: int = CHUNK, band: float = 0.02,
            hf_cutoff: float = 50.0, batched: bool = True) -> list[Chunk]:
-    """``plan``'s runs cut into chunks of ``size`` runs, in run order."""
-    runs = [(r.index, r.overrides) for r in plan.runs]
-    return [Chunk(scenario, params, plan.fixed, tuple(runs[i:i + size]), band, hf_cutoff, batched)
-            for i in range(0, len(runs), size)]
+    """``plan``'s runs cut into chunks of ``size`` runs, in run order within each group of runs
+    that share the values shaping a batch (:meth:`~hosm_ros.sweep.spec.Plan.shape_of`: ``dt``,
+    an integrator, a choice, ...; one group when nothing of the kind varies). A chunk's fixed
+    overrides carry its group's values, so that its runs are built as one batch."""
+    groups: dict[tuple, list[spec.RunSpec]] = {}
+    for r in plan.runs:
+        groups.setdefault(plan.shape_of(r), []).append(r)
+    out = []
+    for group in groups.values():
+        fixed = {node: dict(v) for node, v in plan.fixed.items()}
+        for node, values in plan.shaping_overrides(group[0]).items():
+            fixed.setdefault(node, {}).update(values)
+        runs = [(r.index, r.overrides) for r in group]
+        out += [Chunk(scenario, params, fixed, tuple(runs[i:i + size]), band, hf_cutoff, batched)
+                for i in range(0, len(runs), size)]
+    return out
 
 
 def default_workers() -> int:

@@ -5,8 +5,10 @@ parameter such as a plant's ``initial_state`` or a controller's ``reference``):
 
 - ``--grid TARGET=LO:HI:N``: ``N`` values from ``LO`` to ``HI``, both ends included
   (:func:`numpy.linspace`); ``--grid TARGET=V1,V2,...``: the listed values (``=V`` alone: one);
+  ``--grid TARGET,TARGET,...=...``: one axis that gives its value to every target listed (the
+  plant's and the law's ``dt`` together: ``motor_plant:dt,controller:dt=1e-3,5e-4``);
 - ``--vary TARGET=uniform:LO:HI``, ``normal:MEAN:STD`` or ``loguniform:LO:HI``, with ``-n N``
-  draws from ``--seed S``;
+  draws from ``--seed S``; an integer (the noise ``seed``) draws with ``integers:LO:HI``;
 - ``--set NODE:PARAM=VALUE``: a fixed override, exactly as ``hosm launch --set`` takes it.
 
 Decisions, with their reasons:
@@ -23,12 +25,16 @@ Decisions, with their reasons:
 - The draws come from one :func:`numpy.random.default_rng` seeded with ``--seed`` (default 0),
   ``n`` values per ``--vary`` option in the order given, before any run: the seed fixes them,
   the chunking and the workers do not. ``loguniform`` is ``exp`` of a uniform draw of ``log``.
-- Only numbers that the batch can carry per run may vary: a ``double`` or ``double_array``
-  parameter of the plant's model, disturbances or simulation settings (and its
-  ``initial_state``), or of the controller's law and channels. Not ``dt`` or ``duration`` (every
-  run of a batch steps together), not a choice, flag, string or integer (they shape the run,
-  see the batch contract), not a node setting (``mode``, timeouts). A vector parameter that is
-  not per channel varies one entry at a time (``initial_state[1]``).
+- What may vary: any parameter of the plant's model, disturbances or simulation settings, its
+  ``initial_state`` and ``duration``, the controller's law and channels, and its ``dt``; not a
+  list of strings (``surfaces``: give it with ``--set``) nor a node setting that does not change
+  the run (``mode``, timeouts). A vector parameter that is not per channel varies one entry at a
+  time (``initial_state[1]``). A batch carries numbers per run (a ``double``, an entry of a
+  ``double_array``, the noise ``seed``); any other parameter (``dt``, ``duration``, an
+  integrator, a choice, a flag, an integer such as ``substeps``) *shapes* the runs: the runs
+  that share its values are batched together (:attr:`Plan.shaping`, :func:`runner.chunks`), so
+  the table is the same whichever kinds vary. A choice or string is swept with ``--grid`` as a
+  list; a number given with ``%`` must be a double.
 - ``--duration D`` is ``--set PLANT:duration=D``, as a plant node takes it, so a row's ``set``
   reproduces its run's length too.
 
@@ -43,7 +49,7 @@ import itertools
 import math
 import re
 import shlex
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -58,12 +64,19 @@ from plant_sim import MODELS, SimulationSettings
 from plant_sim.disturbance import disturbance_parameters
 from plant_sim.schema import ParamSpec, Schema, SchemaError
 
-#: The distributions of ``--vary`` and their two numbers.
-DISTRIBUTIONS = {'uniform': ('LO', 'HI'), 'normal': ('MEAN', 'STD'), 'loguniform': ('LO', 'HI')}
-#: Parameters that cannot differ between the runs of one batch: they step together.
+#: The distributions of ``--vary`` and their two numbers (``integers``: for an integer parameter).
+DISTRIBUTIONS = {'uniform': ('LO', 'HI'), 'normal': ('MEAN', 'STD'), 'loguniform': ('LO', 'HI'),
+                 'integers': ('LO', 'HI')}
+#: Parameters that the runs of one batch share even though they are numbers: they step together.
 FIXED_OVER_BATCH = ('dt', 'duration')
-#: Kinds of parameter that may vary over the runs (numbers the batch carries per run).
+#: Kinds of parameter that a batch carries per run (numbers), and integers it carries too (the
+#: noise seed: each run draws its own seed's noise).
 VARYING_KINDS = ('double', 'double_array')
+PER_RUN_INTEGERS = ('seed',)
+#: Kinds that do not vary at all (a list of strings is given whole, with ``--set``).
+FIXED_KINDS = ('string_array',)
+#: Node settings that change the run, and so may vary: the rest (mode, timeouts) do not.
+VARYING_NODE_SETTINGS = ('initial_state', 'duration', 'dt')
 
 _TARGET = re.compile(r'(?P<node>[^:\s]+):(?P<name>[A-Za-z_][A-Za-z0-9_.]*)(\[(?P<index>\d+)\])?$')
 
@@ -105,10 +118,23 @@ class Target:
 
 @dataclass(frozen=True)
 class Axis:
-    """A ``--grid`` option: its target and values."""
+    """A ``--grid`` option: its targets (one, or several given the same value) and values."""
 
-    target: Target
-    values: tuple[float, ...]
+    targets: tuple[Target, ...]
+    values: tuple[Any, ...]
+
+    @property
+    def target(self) -> Target:
+        return self.targets[0]
+
+    @property
+    def label(self) -> str:
+        return ','.join(t.label for t in self.targets)
+
+    @property
+    def numeric(self) -> bool:
+        """Whether the values are numbers (an axis of numbers; else of names, in the order given)."""
+        return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in self.values)
 
 
 @dataclass(frozen=True)
@@ -121,6 +147,8 @@ class Draw:
     b: float
 
     def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        if self.law == 'integers':
+            return rng.integers(int(self.a), int(self.b) + 1, n)
         if self.law == 'uniform':
             return rng.uniform(self.a, self.b, n)
         if self.law == 'normal':
@@ -135,7 +163,7 @@ class RunSpec:
     index: int
     point: tuple[int, ...]
     draw: int
-    values: tuple[float, ...]
+    values: tuple[Any, ...]
     overrides: Overrides
 
     @property
@@ -157,11 +185,30 @@ class Plan:
     runs: tuple[RunSpec, ...]
     tracked: tuple[str, ...] = ()       # the output each channel tracks
     state_names: tuple[str, ...] = ()   # the plant model's states
+    shaping: tuple[int, ...] = ()       # the columns whose values shape a batch (runs differing there are apart)
+
+    @property
+    def targets(self) -> tuple[Target, ...]:
+        """The varied targets, one per column: the grid axes' (in order), then the draws'."""
+        return tuple(t for a in self.axes for t in a.targets) + tuple(d.target for d in self.draws)
 
     @property
     def columns(self) -> tuple[str, ...]:
         """The varied parameters' column names, grid axes first."""
-        return tuple(a.target.label for a in self.axes) + tuple(d.target.label for d in self.draws)
+        return tuple(t.label for t in self.targets)
+
+    def shape_of(self, run: RunSpec) -> tuple[Any, ...]:
+        """The values of ``run`` that shape its batch (:attr:`shaping`): runs that share them
+        may be stepped together."""
+        return tuple(run.values[i] for i in self.shaping)
+
+    def shaping_overrides(self, run: RunSpec) -> Overrides:
+        """``run``'s overrides of the parameters that shape its batch (whole parameters)."""
+        out: Overrides = {}
+        for i in self.shaping:
+            t = self.targets[i]
+            out.setdefault(t.node, {})[t.name] = run.overrides[t.node][t.name]
+        return out
 
 
 def parse_number(text: str, what: str) -> Number:
@@ -208,11 +255,13 @@ def parse_target(option: str, text: str, scn: scenario_mod.Scenario) -> Target:
     return Target(node, match['name'], None if index is None else int(index))
 
 
-def parse_grid(item: str, scn: scenario_mod.Scenario) -> tuple[Target, list[Number], int | None]:
-    """``TARGET=LO:HI:N`` -> (target, [LO, HI], N); ``TARGET=V1,V2`` -> (target, values, None)."""
+def parse_grid(item: str, scn: scenario_mod.Scenario) -> tuple[tuple[Target, ...], list[str], int | None]:
+    """``TARGET=LO:HI:N`` -> (targets, [LO, HI], N); ``TARGET=V1,V2`` -> (targets, values, None),
+    the values as written (:func:`grid_values` reads them as the parameter's kind);
+    ``TARGET,TARGET=...``: several targets on one axis."""
     form = 'NODE:PARAM=LO:HI:N or NODE:PARAM=V1,V2,...'
     text, rest = split_option('--grid', item, form)
-    target = parse_target('--grid', text, scn)
+    targets = tuple(parse_target('--grid', t.strip(), scn) for t in text.split(','))
     if ':' in rest:
         parts = rest.split(':')
         if len(parts) != 3:
@@ -226,12 +275,51 @@ def parse_grid(item: str, scn: scenario_mod.Scenario) -> tuple[Target, list[Numb
         if n <= 0:
             msg = f'--grid {item!r}: N must be at least 1, not {n}'
             raise SpecError(msg)
-        return target, [parse_number(p, f'--grid {item!r}') for p in parts[:2]], n
-    values = [parse_number(p, f'--grid {item!r}') for p in rest.split(',') if p.strip()]
+        return targets, [p.strip() for p in parts[:2]], n
+    values = [p.strip() for p in rest.split(',') if p.strip()]
     if not values:
         msg = f'--grid {item!r}: no values'
         raise SpecError(msg)
-    return target, values, None
+    return targets, values, None
+
+
+def _whole(number: Number, what: str) -> int:
+    if number.relative or number.value != int(number.value):
+        msg = f'{what}: an integer parameter takes whole numbers, not {number.value:g}{"%" if number.relative else ""}'
+        raise SpecError(msg)
+    return int(number.value)
+
+
+def grid_values(item: str, kind: str, parts: Sequence[str], count: int | None, base: Callable[[], float]) -> tuple:
+    """The values of a ``--grid`` axis as the kind of its parameter: numbers (``%`` of ``base()``,
+    a range for doubles and integers, an integer range only where its points are whole), flags
+    (``true``/``false``) or names (a choice, an integrator)."""
+    what = f'--grid {item!r}'
+    if kind in ('double', 'double_array'):
+        numbers = [parse_number(p, what) for p in parts]
+        v = base() if any(x.relative for x in numbers) else math.nan
+        if count is None:
+            return tuple(x.offset(v) for x in numbers)
+        return tuple(float(x) for x in np.linspace(numbers[0].offset(v), numbers[1].offset(v), count))
+    if kind == 'integer':
+        ends = [_whole(parse_number(p, what), what) for p in parts]
+        if count is None:
+            return tuple(ends)
+        points = np.linspace(ends[0], ends[1], count)
+        if not np.all(points == np.round(points)):
+            msg = f'{what}: {count} points from {ends[0]} to {ends[1]} are not whole numbers (an integer parameter)'
+            raise SpecError(msg)
+        return tuple(int(x) for x in points)
+    if count is not None:
+        msg = f'{what}: a range LO:HI:N is for numbers; list the values of a {kind}: V1,V2,...'
+        raise SpecError(msg)
+    if kind == 'bool':
+        flags = [yaml.safe_load(p) for p in parts]
+        if not all(isinstance(f, bool) for f in flags):
+            msg = f'{what}: a flag takes true or false, not {", ".join(parts)}'
+            raise SpecError(msg)
+        return tuple(flags)
+    return tuple(str(yaml.safe_load(p)) if p[:1] in '\'"' else p for p in parts)
 
 
 def parse_vary(item: str, scn: scenario_mod.Scenario) -> tuple[Target, str, Number, Number]:
@@ -262,6 +350,7 @@ class Baseline:
     checks of a run's overrides (the schemas the plant and controller are built with)."""
 
     def __init__(self, scn: scenario_mod.Scenario):
+        from hosm_ros.nodes.controller import NODE_SCHEMA as CONTROLLER_NODE_SCHEMA
         from hosm_ros.nodes.plant import NODE_SCHEMA
         from plant_sim.model import ModelError
         self.scenario = scn
@@ -277,6 +366,8 @@ class Baseline:
         self.plant_schemas = (Schema.from_dataclass(params_type), disturbance_parameters(model_type),
                               Schema.from_dataclass(SimulationSettings))
         self.node_schema = NODE_SCHEMA
+        self.controller_node_schema = CONTROLLER_NODE_SCHEMA
+        self.controller_values = offline._controller_values(scn)
         self.initial_state = tuple(float(v) for v in sim.x)
         self.state_names = tuple(sim.model.state_names)
         self.dt = float(sim.settings.dt)
@@ -288,40 +379,53 @@ class Baseline:
     def _model_name(self) -> str:
         return str(self.plant_values.get('model') or scenario_mod.PLANT_EXECUTABLES[self.scenario.plant.executable])
 
-    def spec(self, option: str, target: Target) -> ParamSpec:
-        """The schema entry of a varied target; refuses one that cannot vary over a batch."""
+    def _schemas(self, option: str, target: Target) -> tuple[list[Schema], Schema]:
+        """The schemas of ``target``'s node that a run is built from, and its node settings'."""
         if target.node == self.plant_name:
-            schemas = [*self.plant_schemas, self.node_schema]
-        elif target.node == self.controller_name:
-            schemas = [self.controller.schema]
-        else:
-            msg = f'{option} {target.label}: only the plant and the controller are run offline'
-            raise SpecError(msg)
+            return [*self.plant_schemas, self.node_schema], self.node_schema
+        if target.node == self.controller_name:
+            return [self.controller.schema, self.controller_node_schema], self.controller_node_schema
+        msg = f'{option} {target.label}: only the plant and the controller are run offline'
+        raise SpecError(msg)
+
+    def spec(self, option: str, target: Target) -> ParamSpec:
+        """The schema entry of a varied target; refuses one that cannot vary (module docstring)."""
+        schemas, settings = self._schemas(option, target)
         spec = next((s.specs[target.name] for s in schemas if target.name in s.specs), None)
-        if spec is None or (target.node == self.plant_name and spec.name in self.node_schema.specs
-                            and spec.name != 'initial_state'):
+        if spec is None or (spec.name in settings.specs and spec.name not in VARYING_NODE_SETTINGS
+                            and not any(spec.name in s.specs for s in schemas if s is not settings)):
             kind = 'a node setting' if spec is not None else 'not a model, simulation or law parameter'
-            msg = f'{option} {target.label}: cannot vary over the runs ({kind}); only numbers of the model and law vary'
+            msg = f'{option} {target.label}: cannot vary over the runs ({kind}); the model\'s and the law\'s do'
             raise SpecError(msg)
-        if spec.name in FIXED_OVER_BATCH or spec.kind not in VARYING_KINDS:
-            why = ('every run of a batch steps together' if spec.name in FIXED_OVER_BATCH
-                   else f'a {spec.kind.replace("_", " ")} shapes the run: give it with --set')
-            msg = f'{option} {target.label}: {spec.name} cannot differ over the runs ({why})'
+        if spec.kind in FIXED_KINDS:
+            msg = f'{option} {target.label}: {spec.name} is a list of strings: give it whole with --set'
             raise SpecError(msg)
         if spec.kind == 'double_array' and target.index is None and not spec.per_channel:
             msg = f'{option} {target.label}: {spec.name} is a vector: vary one entry, {target.label}[i]'
             raise SpecError(msg)
-        if spec.kind == 'double' and target.index is not None:
-            msg = f'{option} {target.label}: {spec.name} is a number, it has no entries'
+        if spec.kind != 'double_array' and target.index is not None:
+            msg = f'{option} {target.label}: {spec.name} is not a vector, it has no entries'
             raise SpecError(msg)
         return spec
+
+    def shapes(self, target: Target, spec: ParamSpec) -> bool:
+        """Whether ``target`` shapes a batch (runs that differ in it are not stepped together)
+        rather than being carried per run (module docstring)."""
+        if spec.name in FIXED_OVER_BATCH:
+            return True
+        per_run_integer = spec.name in PER_RUN_INTEGERS and target.node == self.plant_name
+        return not (spec.kind in VARYING_KINDS or per_run_integer)
 
     def value(self, target: Target) -> Any:
         """The scenario's value of ``target``'s parameter (a float or a tuple of floats)."""
         if target.node == self.controller_name:
+            if target.name == 'dt':
+                return float(self.controller_values.get('dt', self.dt))
             return self.controller.values[target.name]
         if target.name == 'initial_state':
             return self.initial_state
+        if target.name == 'duration':
+            return self.duration
         for schema in self.plant_schemas:
             if target.name in schema.specs:
                 return _picked(self.plant_values, schema)[target.name]
@@ -366,10 +470,21 @@ class Baseline:
             x0 = values.get('initial_state')
             if x0 and len(x0) != len(self.state_names):
                 reasons.append(f'initial_state needs {len(self.state_names)} entries {self.state_names}')
+            reasons += self._setting_problems(plant, self.node_schema, self.plant_values)
         controller = overrides.get(self.controller_name, {})
-        if controller:
-            reasons += self.controller.check(controller)
+        law = {k: v for k, v in controller.items() if k not in self.controller_node_schema.specs}
+        if law:
+            reasons += self.controller.check(law)
+        reasons += self._setting_problems(controller, self.controller_node_schema, self.controller_values)
         return reasons
+
+    @staticmethod
+    def _setting_problems(given: Mapping[str, Any], schema: Schema, values: Mapping[str, Any]) -> list[str]:
+        """What ``schema`` (a node's settings) says of the settings among ``given``."""
+        settings = {k: v for k, v in given.items() if k in schema.specs and k in VARYING_NODE_SETTINGS}
+        if not settings:
+            return []
+        return schema.validate(_picked({**values, **settings}, schema))
 
 
 def batch_problem(scn: scenario_mod.Scenario) -> str | None:
@@ -413,7 +528,7 @@ def plan(scn: scenario_mod.Scenario, grids: Sequence[str] = (), varies: Sequence
     fixed = _fixed(scn, sets, duration)
     grid_items = [parse_grid(item, scn) for item in grids]
     vary_items = [parse_vary(item, scn) for item in varies]
-    targets = [g[0] for g in grid_items] + [v[0] for v in vary_items]
+    targets = [t for g in grid_items for t in g[0]] + [v[0] for v in vary_items]
     labels = [t.label for t in targets]
     repeated = sorted({label for label in labels if labels.count(label) > 1})
     if repeated:
@@ -423,31 +538,36 @@ def plan(scn: scenario_mod.Scenario, grids: Sequence[str] = (), varies: Sequence
         overrides_mod.check(scn, fixed, recording=False)
     except overrides_mod.OverrideError as exc:
         raise SpecError(str(exc)) from None
-    options = ['--grid'] * len(grid_items) + ['--vary'] * len(vary_items)
+    options = ['--grid'] * (len(targets) - len(vary_items)) + ['--vary'] * len(vary_items)
     for option, t in zip(options, targets):
         try:
             overrides_mod.check(scn, {**fixed, t.node: {**fixed.get(t.node, {}), t.name: None}}, recording=False)
         except overrides_mod.OverrideError as exc:
             raise SpecError(option + str(exc).removeprefix('--set')) from None
     base = Baseline(offline.with_overrides(scn, fixed))
-    axes = []
-    for (target, numbers, count), item in zip(grid_items, grids):
-        option = '--grid'
-        base.spec(option, target)
-        v = base.entry(option, target) if any(x.relative for x in numbers) else math.nan
-        if count is None:
-            values = tuple(x.offset(v) for x in numbers)
-        else:
-            values = tuple(float(x) for x in np.linspace(numbers[0].offset(v), numbers[1].offset(v), count))
-        axes.append(Axis(target, values))
+    axes, kinds, shaping = [], [], []
+    for (axis_targets, parts, count), item in zip(grid_items, grids):
+        specs = [base.spec('--grid', t) for t in axis_targets]
+        if len({_value_kind(sp) for sp in specs}) > 1:
+            msg = (f'--grid {item!r}: the targets of one axis take the same kind of value, not '
+                   f'{", ".join(f"{t.label} ({_value_kind(sp)})" for sp, t in zip(specs, axis_targets))}')
+            raise SpecError(msg)
+        kind = _value_kind(specs[0])
+        values = grid_values(item, kind, parts, count, lambda t=axis_targets[0]: base.entry('--grid', t))
+        axes.append(Axis(axis_targets, values))
+        kinds += [kind] * len(axis_targets)
+        shaping += [base.shapes(t, sp) for t, sp in zip(axis_targets, specs)]
     draws = []
     for (target, law, a, b), item in zip(vary_items, varies):
-        option = '--vary'
-        base.spec(option, target)
-        v = base.entry(option, target) if a.relative or b.relative else math.nan
+        sp = base.spec('--vary', target)
+        kind = _value_kind(sp)
+        _check_law(f'--vary {item}', law, kind, a, b)
+        v = base.entry('--vary', target) if a.relative or b.relative else math.nan
         draw = Draw(target, law, a.offset(v), b.scale(v) if law == 'normal' else b.offset(v))
         _check_draw(f'--vary {item}', draw)
         draws.append(draw)
+        kinds.append(kind)
+        shaping.append(base.shapes(target, sp))
     for option, t in zip(options, targets):   # an index out of range is refused even without %
         if t.index is not None:
             base.entry(option, t)
@@ -456,11 +576,36 @@ def plan(scn: scenario_mod.Scenario, grids: Sequence[str] = (), varies: Sequence
     runs = []
     for point in itertools.product(*(range(len(a.values)) for a in axes)):
         for k in range(n or 1):
-            values = tuple(a.values[i] for a, i in zip(axes, point)) + tuple(float(col[k]) for col in drawn)
+            values = tuple(a.values[i] for a, i in zip(axes, point) for _ in a.targets)
+            values += tuple(int(col[k]) if d.law == 'integers' else float(col[k]) for d, col in zip(draws, drawn))
             overrides = run_overrides(base, fixed, targets, values)
             runs.append(RunSpec(len(runs), point, k if draws else -1, values, overrides))
     check_runs(base, runs, labels)
-    return Plan(scn.name, fixed, tuple(axes), tuple(draws), n or 0, seed, tuple(runs), base.tracked, base.state_names)
+    return Plan(scn.name, fixed, tuple(axes), tuple(draws), n or 0, seed, tuple(runs), base.tracked, base.state_names,
+                tuple(i for i, shapes in enumerate(shaping) if shapes))
+
+
+def _value_kind(spec: ParamSpec) -> str:
+    """The kind of one value of a target of ``spec``: a number for a vector's entry or a
+    per-channel vector given one value (:meth:`Baseline.spec` refuses other vectors)."""
+    return 'double' if spec.kind in VARYING_KINDS else spec.kind
+
+
+def _check_law(option: str, law: str, kind: str, a: Number, b: Number) -> None:
+    """A distribution that fits the parameter: ``integers`` (whole numbers) for an integer,
+    the others for a double; a choice, flag or name is not drawn."""
+    if kind not in ('double', 'integer'):
+        msg = f'{option}: a {kind} is not drawn; list its values with --grid NODE:PARAM=V1,V2,...'
+        raise SpecError(msg)
+    if kind == 'integer' and law != 'integers':
+        msg = f'{option}: an integer parameter draws with integers:LO:HI, not {law}'
+        raise SpecError(msg)
+    if kind == 'double' and law == 'integers':
+        msg = f'{option}: integers:LO:HI draws an integer parameter; a number draws with uniform, normal or loguniform'
+        raise SpecError(msg)
+    if law == 'integers':
+        _whole(a, option)
+        _whole(b, option)
 
 
 def _check_draw(option: str, d: Draw) -> None:
@@ -475,14 +620,14 @@ def _check_draw(option: str, d: Draw) -> None:
         raise SpecError(msg)
 
 
-def run_overrides(base: Baseline, fixed: Overrides, targets: Sequence[Target], values: Sequence[float]) -> Overrides:
+def run_overrides(base: Baseline, fixed: Overrides, targets: Sequence[Target], values: Sequence[Any]) -> Overrides:
     """The overrides of one run: the fixed ones, each target's value (an entry put into the
     scenario's vector, a whole vector as a list)."""
     out: Overrides = {node: dict(v) for node, v in fixed.items()}
     for target, value in zip(targets, values):
         node = out.setdefault(target.node, {})
         if target.index is None:
-            node[target.name] = float(value)
+            node[target.name] = float(value) if isinstance(value, float) else value
         else:
             vector = list(node.get(target.name) or base.value(target))
             vector[target.index] = float(value)
@@ -499,7 +644,8 @@ def check_runs(base: Baseline, runs: Sequence[RunSpec], labels: Sequence[str]) -
             bad.append((run, reasons))
     if bad:
         run, reasons = bad[0]
-        shown = ', '.join(f'{label}={v:.6g}' for label, v in zip(labels, run.values))
+        shown = ', '.join(f'{label}={v:.6g}' if isinstance(v, float) else f'{label}={v}'
+                          for label, v in zip(labels, run.values))
         more = f' (and {len(bad) - 1} more of the {len(runs)} runs)' if len(bad) > 1 else ''
         msg = f'run {run.index} ({shown or "the fixed --set values"}) is refused: {"; ".join(reasons)}{more}'
         raise SpecError(msg)

@@ -43,7 +43,7 @@ def test_a_monte_carlo_sweep_draws_its_histograms(tmp_path, capsys):
     (['--grid', 'controller:lam=0.05:0.5:4'], 'run 0 (controller:lam=0.05) is refused: lam > u0'),
     (['--vary', 'controller:lam=uniform:0.3:0.5', '-n', '0'], '-n must be at least 1 draw, not 0'),
     (['--grid', 'controller:lam=0.3..0.5'], "is not a number"),
-    (['--grid', 'plant:dt=0.001,0.002'], 'dt cannot differ over the runs'),
+    (['--grid', 'plant:integrator=rk4,rk5'], "integrator must be one of rk4, euler, not 'rk5'"),
     (['--grid', 'controller:lam=0.3,0.5', '--out', 'table.xlsx'], 'the table is .parquet or .csv'),
     (['--grid', 'controller:lam=0.3,0.5', '--metric', 'iea'], "--metric 'iea' is no figure of merit"),
     (['--grid', 'controller:lam=0.3,0.5', '--workers', '0'], '--workers must be at least 1'),

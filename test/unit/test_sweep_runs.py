@@ -120,3 +120,38 @@ def test_the_figure_of_a_one_axis_grid_is_a_curve_of_the_metric(tmp_path):
         figures.metric_column('iea', plan.tracked, ['theta.iae'])
     assert figures.metric_column('iae', ('h1', 'h2'), ['h1.iae', 'h2.iae']) == 'h1.iae'
     assert figures.metric_column('h2.iae', ('h1', 'h2'), ['h1.iae', 'h2.iae']) == 'h2.iae'
+
+
+def test_parameters_that_shape_a_batch_vary_and_each_row_equals_its_run_alone(tmp_path):
+    """The sampling period (the plant's and the law's, one axis), the integrator (a choice) and
+    the noise seed (drawn as integers, with noise on): the runs that share dt and integrator
+    are batched together, and every row has the figures of its run done alone."""
+    scn = offline.load('motor_position')
+    plan = spec.plan(scn, ['motor_plant:dt,controller:dt=1e-3,5e-4', 'plant:integrator=rk4,euler'],
+                     ['plant:seed=integers:0:99', 'controller:lam=uniform:0.5:0.6'], n=3, seed=2,
+                     sets=['motor_plant:noise_std=[0.001, 0.0, 0.0, 0.0]'], duration=0.3)
+    assert plan.columns == ('motor_plant:dt', 'controller:dt', 'motor_plant:integrator', 'motor_plant:seed',
+                            'controller:lam')
+    assert plan.shaping == (0, 1, 2)    # the seed and lam are carried per run
+    work = runner.chunks(plan, 'motor_position', None, size=2)
+    # 4 groups of (dt, integrator), 3 runs each, in chunks of at most 2: no chunk mixes two groups
+    assert len(work) == 8 and all(len({plan.shape_of(plan.runs[i]) for i, _ in c.runs}) == 1 for c in work)
+    rows = runner.run_local(work, workers=1)
+    alone = runner.run_local(runner.chunks(plan, 'motor_position', None, batched=False), workers=1)
+    assert [r['run'] for r in rows] == [r['run'] for r in alone] == list(range(12))
+    assert [r['steps'] for r in rows] == [300] * 6 + [600] * 6
+    for row, one in zip(rows, alone):
+        assert row.keys() == one.keys() and row['set'] == one['set']
+        for key, value in one.items():
+            if isinstance(value, float):
+                assert row[key] == pytest.approx(value, rel=1e-9, abs=1e-12, nan_ok=True), key
+            else:
+                assert row[key] == value, key
+    seeds = {r.values[3] for r in plan.runs}
+    assert all(isinstance(s, int) and 0 <= s <= 99 for s in seeds) and len(seeds) == 3
+    assert len({r['theta.iae'] for r in rows}) == 12, 'every dt, integrator and draw gives its own run'
+    out = table.write(table.to_arrow(plan, rows), tmp_path / 'shaped.parquet')
+    back = table.read(out).to_pydict()
+    assert back['motor_plant:integrator'] == ['rk4'] * 3 + ['euler'] * 3 + ['rk4'] * 3 + ['euler'] * 3
+    assert back['motor_plant:seed'] == [r.values[3] for r in plan.runs]
+    assert spec.parse_set_arguments(back['set'][4])['motor_plant']['integrator'] == 'euler'
