@@ -205,6 +205,27 @@ def _terminate_with_parent() -> None:
         pass  # not Linux: the launcher still stops its nodes on SIGINT/SIGTERM
 
 
+class Report:
+    """A container's ``--report`` file, read again only when it has changed (every node of the
+    run polls it several times per turn of :meth:`Run.wait`)."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self._seen: tuple[int, int] | None = None
+        self._ends: dict = {}
+
+    def ends(self) -> dict:
+        from hosm_ros.nodes.container import read_report
+        try:
+            st = self.path.stat()
+        except OSError:
+            return {}
+        seen = (st.st_mtime_ns, st.st_size)
+        if seen != self._seen:
+            self._seen, self._ends = seen, read_report(self.path)
+        return self._ends
+
+
 class ComposedNode:
     """A node of the run's container, seen as :meth:`Run.wait` sees a node process: ``poll()``
     is its exit code once the container's report file says it ended by itself (its configuration
@@ -212,7 +233,7 @@ class ComposedNode:
     end is also the container's (it exits with the plant's code) when the container ended
     without a word of the plant."""
 
-    def __init__(self, container: subprocess.Popen[bytes], report: Path, name: str, is_plant: bool):
+    def __init__(self, container: subprocess.Popen[bytes], report: Report, name: str, is_plant: bool):
         self.container, self.report, self.name, self.is_plant = container, report, name, is_plant
 
     @property
@@ -221,8 +242,7 @@ class ComposedNode:
 
     def poll(self) -> int | None:
         from hosm_ros.nodes.common import STOPPED
-        from hosm_ros.nodes.container import read_report
-        end = read_report(self.report).get(self.name)
+        end = self.report.ends().get(self.name)
         if end is None:
             return self.container.poll() if self.is_plant else None
         return None if end.how == STOPPED else end.code
@@ -274,8 +294,10 @@ class Run:
         return [str(exe), *members, '--report', str(self.workdir / 'ends.txt'), '--ros-args', '--params-file',
                 str(run_file)]
 
-    def start(self) -> None:
-        exes = executables()   # checked by check_run before the banner
+    def parameters(self) -> tuple[dict[str, dict[str, object]], dict[str, object] | None]:
+        """What :meth:`start` gives each node of the scenario (by node name) and the recorder
+        (None when the scenario records nothing): the files, the scenario's values, the
+        ``--set`` overrides, the run id, the plant's mirror on the controllers."""
         scn = self.scenario
         record = scn.record.get('enabled', True)
         rec = self.recorder_parameters() if record else {}
@@ -303,18 +325,27 @@ class Run:
             rec['custom_data'] = [*rec['custom_data'], *(
                 f'parameters.{name}={json.dumps(values, sort_keys=True, separators=(",", ":"))}'
                 for name, values in params.items())]
+        return params, (rec if record else None)
+
+    def start(self) -> None:
+        """Start the run's processes (through :meth:`spawn`): every node, the recorder first,
+        or one container of them all (``composed``)."""
+        exes = executables()   # checked by check_run before the banner
+        scn = self.scenario
+        params, rec = self.parameters()
         if self.composed:
-            nodes = {**({'recorder': ('recorder', rec)} if record else {}),
+            nodes = {**({'recorder': ('recorder', rec)} if rec is not None else {}),
                      **{node.name: (node.executable, params[node.name]) for node in scn.nodes}}
-            self._spawn('container', self.container_command(exes['container'], nodes))
+            self.spawn('container', self.container_command(exes['container'], nodes))
             if 'container' in self.procs:
-                self.nodes = {name: ComposedNode(self.procs['container'], self.workdir / 'ends.txt', name,
-                                                 name == scn.plant.name) for name in nodes}
+                report = Report(self.workdir / 'ends.txt')
+                self.nodes = {name: ComposedNode(self.procs['container'], report, name, name == scn.plant.name)
+                              for name in nodes}
             return
-        if record:
-            self._spawn('recorder', self.command(exes['recorder'], 'recorder', rec))
+        if rec is not None:
+            self.spawn('recorder', self.command(exes['recorder'], 'recorder', rec))
         for node in scn.nodes:
-            self._spawn(node.name, self.command(exes[node.executable], node.name, params[node.name]))
+            self.spawn(node.name, self.command(exes[node.executable], node.name, params[node.name]))
         self.nodes = dict(self.procs)
 
     def recorder_parameters(self) -> dict[str, object]:
@@ -330,7 +361,9 @@ class Run:
         rec.update(self.overrides.get('recorder', {}))
         return rec
 
-    def _spawn(self, name: str, cmd: list[str]) -> None:
+    def spawn(self, name: str, cmd: list[str]) -> None:
+        """Start process ``name`` with ``cmd`` into :attr:`procs` (a subclass may start it
+        elsewhere: in a network namespace, or not at all, keeping the command)."""
         # Own session: a terminal's Ctrl-C reaches only the launcher, which stops the
         # nodes in order (recorder last) so the bag gets everything. Should the launcher
         # itself be killed, each node gets SIGTERM instead of running on as an orphan.
