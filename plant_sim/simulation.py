@@ -154,10 +154,13 @@ class Simulation:
         """Change sub-steps, integrator or noise level between steps (dt and seed are fixed)."""
         self.settings = settings
 
-    def step(self, u: Sequence[float] | FloatArray, d: Sequence[float] | FloatArray | None = None) -> None:
-        """Hold ``u`` (clipped to the limits) and disturbances ``d`` over one period."""
+    def step(self, u: Sequence[float] | FloatArray, d: Sequence[float] | FloatArray | None = None, *,
+             limited: bool = False) -> None:
+        """Hold ``u`` (clipped to the limits) and disturbances ``d`` over one period. ``limited``:
+        one run's ``u`` is already what :meth:`Model.limit_input` made of it (the plant node
+        checks each command with it before holding it), so it is not clipped twice."""
         if self.runs is None:
-            self.u = self.model.limit_input(u)
+            self.u = u if limited else self.model.limit_input(u)
             if d is not None:
                 self.d = np.asarray(d, dtype=float)
             self._advance()

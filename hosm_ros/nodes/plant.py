@@ -197,7 +197,7 @@ class PlantNode(HosmNode):
         self._last_publish = 0.0
         self._readers_at_publish = 0
         self._finished_at: float | None = None
-        self._held_u = self.sim.u
+        self._held_u = self.sim.model.limit_input(self.sim.u)   # limited, as every held input
         self._due_step = 1                 # realtime: the step of the next state to publish
         self._clock_start: float | None = None
         self._awaiting_since = time.monotonic()
@@ -277,8 +277,9 @@ class PlantNode(HosmNode):
         return reason is not None
 
     def _step(self, u: np.ndarray) -> None:
-        """One period with ``u`` held and the disturbances in force over it."""
-        self.sim.step(u, self._schedule.at(self.sim.t))
+        """One period with ``u`` (limited by :meth:`_command_input`) held and the disturbances in
+        force over it."""
+        self.sim.step(u, self._schedule.at(self.sim.t), limited=True)
 
     def _fill_state(self) -> None:
         """The simulation's current state into the reused PlantState: the fields that change."""
