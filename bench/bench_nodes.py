@@ -40,26 +40,6 @@ CALLBACKS = ('_on_state', '_compute', '_on_command', '_publish_state', '_on_stat
              '_on_message', '_tick', '_answer_waiting', 'step')
 
 
-def node_parameters(scn, run) -> dict[str, dict]:
-    """Each node's parameters as :meth:`hosm_ros.cli.launch.Run.start` gives them (recorded run)."""
-    from hosm_ros.cli.launch import recorder_selection
-    rec = run.recorder_parameters()
-    selection = recorder_selection(rec)
-    clock = rec.get('timestamps', 'sim') == 'sim' or selection.selects('/clock')
-    params = {node.name: {**node.file_parameters(), **node.parameters,
-                          **scn.node_parameters(node, selection.selects, clock), **run.overrides.get(node.name, {})}
-              for node in scn.nodes}
-    mirror = scn.plant_mirror(params[scn.plant.name])
-    for node in scn.nodes:
-        if node.role == 'controller':
-            params[node.name] = {**mirror, **params[node.name]}
-        params[node.name]['run_id'] = run.run_id
-    if scn.supervisor is not None:
-        params[scn.supervisor.name]['dt'] = float(params[scn.plant.name].get('dt', 1e-3))
-    params['recorder'] = rec
-    return params
-
-
 def make_node(executable: str, name: str, params_file: str):
     """The node class of ``executable`` with its own name and parameter file."""
     from hosm_ros.nodes.controller import ControllerNode
@@ -99,7 +79,8 @@ def one_process(scenario: str, duration: float, profile: bool, bag: Path) -> Mea
     pdir = params_dir()
     scn = scenario_mod.load(find_scenario(scenario, pdir), pdir)
     run = Run(scn, bag, {scn.plant.name: {'duration': duration}}, run_id=f'{scenario}-bench')
-    params = node_parameters(scn, run)
+    params, rec = run.parameters()
+    params['recorder'] = rec
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     try:
         specs = [('recorder', 'recorder'), *((n.executable, n.name) for n in scn.nodes)]

@@ -242,7 +242,7 @@ class SplitRun(Run):
         names = [*self.placement, *(n for n in self.procs if n not in self.placement)]
         return SplitOutcome(ok, why, tuple(problems), {name: self.log(name) for name in names})
 
-    def _spawn(self, name: str, cmd: list[str]) -> None:
+    def spawn(self, name: str, cmd: list[str]) -> None:
         if self.stop_requested():
             return
         prefix, env = self.placement.get(name, ((), self.env))

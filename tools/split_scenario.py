@@ -34,7 +34,7 @@ class _Written(Run):
         super().__init__(*args, **kwargs)
         self.commands: dict[str, list[str]] = {}
 
-    def _spawn(self, name: str, cmd: list[str]) -> None:
+    def spawn(self, name: str, cmd: list[str]) -> None:
         self.commands[name] = cmd
 
 
