@@ -333,3 +333,25 @@ def catches(pid: int, sig: int) -> bool:
         return False
     mask = next((line.split()[1] for line in status.splitlines() if line.startswith('SigCgt:')), '0')
     return bool(int(mask, 16) >> (sig - 1) & 1)
+
+
+#: A short motor_switching: khan, pid at 0.5 s, khan again at 1.0 s, 1500 lockstep steps.
+SHORT_SWITCHING = ('--duration', '1.5', '--set', 'supervisor:schedule_times=[0.5, 1.0]')
+
+
+@pytest.fixture(scope='session')
+def short_switching_bags(tmp_path_factory) -> dict[str, Path]:
+    """The short motor_switching of :data:`SHORT_SWITCHING` once in each process layout (one
+    process per node, and every node in one ``--composed`` container), both at the same time,
+    each on a domain of its own (in lockstep neither's messages depend on the other's load):
+    the bags, by layout, that the supervisor's and the composed mode's tests read."""
+    folder = tmp_path_factory.mktemp('short_switching')
+    bags = {mode: folder / mode for mode in ('separate', 'composed')}
+    commands = [['launch', 'motor_switching', '--bag', str(bag), '--timeout', '150', '--no-summary',
+                 *SHORT_SWITCHING, *(['--composed'] if mode == 'composed' else [])] for mode, bag in bags.items()]
+    results = hosm_together(commands, [launch_env() for _ in bags], timeout=200)
+    for result in results:
+        assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+        assert 'Traceback' not in result.stdout + result.stderr
+    assert '(lockstep, composed,' in results[1].stdout
+    return bags

@@ -15,12 +15,11 @@ import pytest
 import yaml
 from rosbags.highlevel import AnyReader
 
-from conftest import assert_clean_exit, executable, hosm, hosm_together, launch_env
+from conftest import assert_clean_exit, executable, hosm
 from hosm_ros.nodes import container
 
 PARAMS = Path(__file__).resolve().parents[2] / 'params'
-#: A short motor_switching: khan, pid at 0.5 s, khan again at 1.0 s (as test_supervisor's SHORT).
-SHORT = ('--duration', '1.5', '--set', 'supervisor:schedule_times=[0.5, 1.0]')
+#: The steps of the short motor_switching (conftest.SHORT_SWITCHING).
 STEPS = 1500
 
 
@@ -31,18 +30,9 @@ def read(bag: Path, topic: str) -> list:
 
 
 @pytest.fixture(scope='module')
-def both_modes(tmp_path_factory):
-    """motor_switching (short) in each mode at the same time, each on a domain of its own."""
-    folder = tmp_path_factory.mktemp('composed')
-    bags = {mode: folder / mode for mode in ('separate', 'composed')}
-    commands = [['launch', 'motor_switching', '--bag', str(bag), '--timeout', '150', '--no-summary', *SHORT,
-                 *(['--composed'] if mode == 'composed' else [])] for mode, bag in bags.items()]
-    results = hosm_together(commands, [launch_env() for _ in bags], timeout=200)
-    for result in results:
-        assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
-        assert 'Traceback' not in result.stdout + result.stderr
-    assert '(lockstep, composed,' in results[1].stdout
-    return bags
+def both_modes(short_switching_bags):
+    """motor_switching (short) in each mode, the runs test_supervisor reads too."""
+    return short_switching_bags
 
 
 @pytest.mark.ros

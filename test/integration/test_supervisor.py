@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from rosbags.highlevel import AnyReader
 
-from conftest import executable, hosm, hosm_together, launch_env
+from conftest import SHORT_SWITCHING, executable, hosm
 
 pytestmark = pytest.mark.ros
 
@@ -47,7 +47,7 @@ def launch(env, bag: Path, *options: str):
     return result
 
 
-SHORT = ('--duration', '1.5', '--set', 'supervisor:schedule_times=[0.5, 1.0]')
+SHORT = SHORT_SWITCHING
 
 
 #: The process layouts of a run: one process per node, or every node in one (``--composed``).
@@ -55,16 +55,10 @@ MODES = ('separate', 'composed')
 
 
 @pytest.fixture(scope='module')
-def two_runs(tmp_path_factory):
-    """The same short schedule twice at the same time, each run on its own domain (in lockstep
-    neither one's messages depend on the other's load), one in each mode of :data:`MODES`."""
-    folder = tmp_path_factory.mktemp('sup')
-    bags = [folder / name for name in MODES]
-    options = [(), ('--composed',)]
-    for result in hosm_together([launch_args(bag, *SHORT, *extra) for bag, extra in zip(bags, options)],
-                                [launch_env() for _ in bags], timeout=200):
-        assert_ran(result)
-    return bags
+def two_runs(short_switching_bags):
+    """The same short schedule (:data:`SHORT`) in each mode of :data:`MODES`, run at the same
+    time on domains of their own (shared with test_composed)."""
+    return [short_switching_bags[mode] for mode in MODES]
 
 
 @pytest.mark.parametrize('mode', MODES)
