@@ -15,7 +15,10 @@ gains in a notebook::
 ``hosm launch --set node:parameter=value`` checks and applies them (:mod:`hosm_ros.cli.overrides`):
 an unknown node or parameter is refused, a value given replaces the files' value.
 
-Only scenarios with one controller can run offline.
+A scenario with a supervisor runs offline as its lockstep run does over ROS
+(:func:`simulate_supervised`): every controller answers every state, the supervisor's rules
+(:class:`hosm_ros.supervision.Board`) decide who commands each step, and a switch hands over as
+the controller node's ``set_active`` does.
 
 :func:`simulate_batch` runs many variants of one scenario together (``hosm sweep``): one set of
 overrides per run, one :class:`plant_sim.Simulation` with ``runs = B``, one controller
@@ -29,6 +32,7 @@ kept (NaN in :class:`BatchRun`). Run ``j`` of a batch gives what ``simulate`` gi
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -61,12 +65,29 @@ def params_dir() -> Path:
 
 
 @dataclass(frozen=True)
+class Switch:
+    """A switch of a supervised run: at ``step`` ``to`` took over from ``source`` (schedule,
+    fault, start), with the jump ``bump`` of the command (0 at the start)."""
+
+    step: int
+    from_controller: str
+    to_controller: str
+    source: str
+    bumpless: bool
+    bump: float
+
+
+@dataclass(frozen=True)
 class OfflineRun:
-    """A scenario's trajectory with the controller's view of each step."""
+    """A scenario's trajectory with the controller's view of each step (a supervised run: the
+    commanding controller's), who commanded each step and the switches (supervised runs)."""
 
     trajectory: Trajectory
     reference: np.ndarray   # row k: the references of step k, one per channel
     stop_reason: str | None
+    controller: tuple[str, ...] = ()     # supervised: the controller whose command step k took
+    switches: tuple[Switch, ...] = ()
+    faults: tuple[str, ...] = ()         # supervised: each fault, with its step and reason
 
     def output(self, name: str) -> np.ndarray:
         return self.trajectory.output(name)
@@ -141,7 +162,8 @@ def _controller(values: Mapping[str, Any], sim_dt: float, outputs: tuple[str, ..
 def build(scn: scenario_mod.Scenario) -> tuple[Simulation, Controller, DisturbanceSchedule]:
     """The simulation, controller and disturbance schedule a scenario's files describe."""
     if len(scn.controllers) != 1:
-        msg = f'scenario {scn.name}: offline runs take exactly one controller, not {len(scn.controllers)}'
+        msg = (f'scenario {scn.name}: build takes exactly one controller, not {len(scn.controllers)} '
+               '(a supervised scenario: build_supervised)')
         raise scenario_mod.ScenarioError(msg)
     sim, schedule = build_plant(scn)
     model = sim.model
@@ -178,6 +200,8 @@ def simulate(name_or_path: str, duration: float | None = None, params: Path | No
     """Run a scenario (by name or path) for its duration (or ``duration``) of sim time, with
     ``overrides`` (``{node: {parameter: value}}``) applied as ``hosm launch --set`` applies them."""
     scn = load(name_or_path, params, overrides)
+    if scn.supervisor is not None:
+        return simulate_supervised(scn, duration)
     sim, controller, schedule = build(scn)
     model = sim.model
     steps = round((duration or scn.duration) / sim.settings.dt)
@@ -202,6 +226,146 @@ def simulate(name_or_path: str, duration: float | None = None, params: Path | No
     traj = Trajectory(np.array(t), np.array(x), np.array(y), np.array(u), np.array(s),
                       model.output_names, model.state_names)
     return OfflineRun(traj, np.array(r), reason)
+
+
+def supervisor_settings(scn: scenario_mod.Scenario, dt: float) -> Any:
+    """The supervisor's settings in ``scn`` as ``hosm launch`` gives them: its files and values,
+    every controller of the scenario supervised unless ``controllers`` is given, the plant's
+    ``dt`` unless its own is given."""
+    from hosm_ros.supervision import SUPERVISOR_SCHEMA, SupervisorSettings
+    node = scn.supervisor
+    values = {'controllers': [c.name for c in scn.controllers], 'dt': dt,
+              **node.file_parameters(), **node.parameters, 'mode': 'lockstep'}
+    return SUPERVISOR_SCHEMA.build(SupervisorSettings, _pick(values, SUPERVISOR_SCHEMA))
+
+
+def build_supervised(scn: scenario_mod.Scenario) -> tuple[Simulation, dict[str, Controller], Any, DisturbanceSchedule]:
+    """The simulation, each supervised controller (by node name), the supervisor's settings and
+    the disturbance schedule of a scenario with a supervisor."""
+    sim, schedule = build_plant(scn)
+    settings = supervisor_settings(scn, float(sim.settings.dt))
+    nodes = {c.name: c for c in scn.controllers}
+    unknown = [name for name in settings.controllers if name not in nodes]
+    if unknown:
+        msg = (f'scenario {scn.name}: the supervisor names {", ".join(unknown)}, which the scenario does not start '
+               f'(its controllers: {", ".join(nodes)})')
+        raise scenario_mod.ScenarioError(msg)
+    model, d0 = sim.model, schedule.at(0.0)
+    controllers = {}
+    for name in settings.controllers:
+        node = nodes[name]
+        controller, gains = _controller({**node.file_parameters(), **node.parameters}, sim.settings.dt,
+                                        tuple(model.output_names))
+        controller.setpoint_problems = lambda sp: model.setpoint_problems(sp, d0)
+        controller.configure(gains)
+        controller.reset()
+        controllers[name] = controller
+    return sim, controllers, settings, schedule
+
+
+def simulate_supervised(scn: scenario_mod.Scenario, duration: float | None = None) -> OfflineRun:
+    """A supervised scenario (``scn`` with its overrides) run as its lockstep run over ROS runs.
+
+    Every controller answers every state; the supervisor forwards the active one's command.
+    A switch due at step ``k`` (the start, ``schedule_times``) hands over as the controller
+    node's ``set_active`` does: bumpless, the target's law takes over from the command in force
+    and the state (:meth:`Controller.takeover`) and answers state ``k`` again; not bumpless, its
+    standby answer. The active controller fails on a non-finite command (the fallback takes
+    over at that step) or when its sliding variable leaves the envelope (judged on the status
+    of step ``k``, after its command was forwarded: the fallback takes over at ``k + 1``). A
+    switch whose target answers with a non-finite command is refused (the active one goes on).
+    The run ends early, with the reason, when the active controller fails with no fallback
+    ready (over ROS the plant would wait until a controller answers again or is switched to).
+    """
+    from hosm_ros.supervision import STANDBY, Board, EnvelopeMonitor
+    sim, controllers, settings, schedule = build_supervised(scn)
+    model, names = sim.model, sim.model.output_names
+    board = Board(settings.controllers, settings.active_controller or settings.controllers[0], settings.dt)
+    for t_switch, target in zip(settings.schedule_times, settings.schedule_controllers):
+        board.schedule(target, board.step_of(t_switch), settings.bumpless)
+    envelope = EnvelopeMonitor(settings.envelope, settings.envelope_steps, settings.envelope_fraction)
+    fallback = settings.fallback_controller
+    steps = round((duration or scn.duration) / sim.settings.dt)
+    t, x, y, u, s, r, owner = [], [], [], [], [], [], []
+    switches: list[Switch] = []
+    faults: list[str] = []
+    reason = None
+
+    def finite(values: Sequence[float]) -> bool:
+        return all(math.isfinite(v) for v in values)
+
+    def fail(name: str, why: str, k: int) -> None:
+        """``name`` failed: the fallback, if ready, is asked for from step ``k``."""
+        faults.append(f'step {k}: {name} failed: {why}')
+        board.fail(name)
+        if fallback and fallback != name and board.ready(fallback):
+            board.request(fallback, k, True, 'fault')
+
+    def hand_over(k: int, answers: dict, tk: float, yk: np.ndarray) -> None:
+        """Carry out the switch due at step ``k``, as the supervisor and set_active do."""
+        req = board.due(k)
+        board.done(k)
+        if req is None or req.target == board.active:
+            return
+        if not board.ready(req.target):
+            faults.append(f'step {k}: the switch to {req.target} is dropped: it is {board.states[req.target].value}')
+            return
+        if req.bumpless:
+            controllers[req.target].takeover(list(sim.u), tk, yk, names)
+            answers[req.target] = controllers[req.target].step(tk, yk, names)
+        taken = answers[req.target].u
+        if not finite(taken):
+            faults.append(f'step {k}: the switch to {req.target} is refused: non-finite command {list(taken)}')
+            if not switches and board.states[req.target] is STANDBY:
+                board.fail(req.target)    # at the start: the next ready controller is tried
+            return
+        bump = float(np.max(np.abs(np.asarray(taken, dtype=float) - sim.u))) if k > 0 else 0.0
+        switches.append(Switch(k, board.switched(req.target), req.target, req.source, req.bumpless, bump))
+        envelope.reset()
+
+    for _ in range(steps):
+        yk, tk, k = sim.measure(), sim.t, sim.k
+        answers = {name: c.step(tk, yk, names) for name, c in controllers.items()}
+        for name, answer in answers.items():
+            if finite(answer.u):
+                board.answering(name)
+        for _attempt in range(len(controllers) + 1):   # each attempt settles one controller
+            hand_over(k, answers, tk, yk)
+            active = board.active
+            if not active and not switches and board.due(k) is None:
+                candidate = board.start_candidate(fallback)    # the first would not take over
+                if candidate is not None:
+                    board.request(candidate, k, False, 'fault')
+                    continue
+            if active and not finite(answers[active].u):
+                fail(active, f'non-finite command {list(answers[active].u)}', k)
+                continue
+            break
+        active = board.active
+        if not active:
+            reason = f'step {k}: no controller in charge ({"; ".join(faults[-2:]) or "none answered"})'
+            break
+        step = answers[active]
+        t.append(tk)
+        x.append(sim.x.copy())
+        y.append(yk.copy())
+        r.append(step.reference)
+        s.append(step.s)
+        owner.append(active)
+        sim.step(step.u, schedule.at(sim.t))
+        u.append(sim.u.copy())
+        why = envelope.update(step.s)
+        if why:
+            envelope.reset()
+            if (fallback and fallback != active and board.ready(fallback)) or not finite(step.s):
+                fail(active, why, k + 1)
+            else:
+                faults.append(f'step {k + 1}: {active}: {why}; no fallback available: it keeps commanding')
+        reason = model.stop_reason(sim.x)
+        if reason:
+            break
+    traj = Trajectory(np.array(t), np.array(x), np.array(y), np.array(u), np.array(s), names, model.state_names)
+    return OfflineRun(traj, np.array(r), reason, tuple(owner), tuple(switches), tuple(faults))
 
 
 #: The signals a :class:`BatchRun` can keep, each ``(K, rows, B)``.

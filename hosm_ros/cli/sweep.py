@@ -34,7 +34,9 @@ initial_state or reference; NODE may be "plant" or "controller" for the scenario
   P/100 of it. Grids and draws combine: every grid point gets the same N draws.
   Any parameter of the plant's model, disturbances, simulation settings, initial state and
   duration, and of the controller's law, channels and dt varies; runs that differ in dt, an
-  integrator, a choice or an integer are batched apart.
+  integrator, a choice or an integer are batched apart. A supervised scenario (motor_switching)
+  runs one run at a time, as its lockstep run over ROS; its targets name its nodes
+  (khan:lam, pid:kp, supervisor:schedule_times[0], supervisor:envelope).
 
 a run alone: every row's "set" column holds its --set arguments at full precision:
   hosm launch SCENARIO <set>       (over ROS; or offline.simulate with those overrides)
@@ -144,10 +146,11 @@ def main(args: argparse.Namespace) -> int:
         column = figures.metric_column(args.metric, plan.tracked, known)
     except (spec.SpecError, table.TableError, figures.FigureError) as exc:
         fail(VERB, str(exc))
+    pieces = len(runner.chunks(plan, scn.name, None, args.chunk or runner.CHUNK))
     where = f'the Dask cluster at {args.scheduler}' if args.scheduler else \
-        f'{min(args.workers or runner.default_workers(), -(-len(plan.runs) // (args.chunk or runner.CHUNK)))} ' \
-        f'local process(es)'
-    print(f'hosm sweep {scn.name}: {len(plan.runs)} runs on {where}', flush=True)
+        f'{min(args.workers or runner.default_workers(), pieces)} local process(es)'
+    alone = '' if plan.batched else ' (a supervised scenario: one simulate a run, not batched)'
+    print(f'hosm sweep {scn.name}: {len(plan.runs)} runs on {where}{alone}', flush=True)
     transfer = runner.Transfer()
     start = time.perf_counter()
     with Progress(f'sweep {scn.name}', unit='run') as progress:

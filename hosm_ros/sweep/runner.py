@@ -33,6 +33,10 @@ from hosm_ros.sweep import figures_of_merit, spec
 #: 500 makes 1000 runs one chunk per core of a 2-core machine, and a chunk's kept signals at
 #: 50,000 steps about 1.4 GB).
 CHUNK = 500
+#: Runs per chunk at most when each run is simulated alone (a supervised scenario): one, so that
+#: every worker has runs to do and the progress bar moves with each (a run takes about a second,
+#: next to which sending it costs nothing; the table does not depend on the chunking).
+SINGLE_CHUNK = 1
 #: The signals the figures of merit read (and the states, for a model's stopping distance).
 SIGNALS = ('y', 'u', 's', 'reference')
 
@@ -88,7 +92,10 @@ def chunks(plan: spec.Plan, scenario: str, params: str | None, size: int = CHUNK
     """``plan``'s runs cut into chunks of ``size`` runs, in run order within each group of runs
     that share the values shaping a batch (:meth:`~hosm_ros.sweep.spec.Plan.shape_of`: ``dt``,
     an integrator, a choice, ...; one group when nothing of the kind varies). A chunk's fixed
-    overrides carry its group's values, so that its runs are built as one batch."""
+    overrides carry its group's values, so that its runs are built as one batch. Runs simulated
+    one by one (a supervised scenario) go :data:`SINGLE_CHUNK` at most to a chunk."""
+    if not (batched and plan.batched):
+        size = min(size, SINGLE_CHUNK)
     groups: dict[tuple, list[spec.RunSpec]] = {}
     for r in plan.runs:
         groups.setdefault(plan.shape_of(r), []).append(r)
@@ -98,7 +105,7 @@ def chunks(plan: spec.Plan, scenario: str, params: str | None, size: int = CHUNK
         for node, values in plan.shaping_overrides(group[0]).items():
             fixed.setdefault(node, {}).update(values)
         runs = [(r.index, r.overrides) for r in group]
-        out += [Chunk(scenario, params, fixed, tuple(runs[i:i + size]), band, hf_cutoff, batched)
+        out += [Chunk(scenario, params, fixed, tuple(runs[i:i + size]), band, hf_cutoff, batched and plan.batched)
                 for i in range(0, len(runs), size)]
     return out
 

@@ -45,6 +45,7 @@ which knows e.g. ``lam > u0`` of Khan's law), and the first refused run is named
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import re
@@ -77,6 +78,9 @@ PER_RUN_INTEGERS = ('seed',)
 FIXED_KINDS = ('string_array',)
 #: Node settings that change the run, and so may vary: the rest (mode, timeouts) do not.
 VARYING_NODE_SETTINGS = ('initial_state', 'duration', 'dt')
+#: The supervisor's settings that change an offline run (not its time-outs and observers).
+VARYING_SUPERVISOR_SETTINGS = ('controllers', 'active_controller', 'fallback_controller', 'bumpless', 'schedule_times',
+                               'schedule_controllers', 'envelope', 'envelope_steps', 'envelope_fraction')
 
 _TARGET = re.compile(r'(?P<node>[^:\s]+):(?P<name>[A-Za-z_][A-Za-z0-9_.]*)(\[(?P<index>\d+)\])?$')
 
@@ -186,6 +190,7 @@ class Plan:
     tracked: tuple[str, ...] = ()       # the output each channel tracks
     state_names: tuple[str, ...] = ()   # the plant model's states
     shaping: tuple[int, ...] = ()       # the columns whose values shape a batch (runs differing there are apart)
+    batched: bool = True                # the runs are batched (a supervised scenario: one simulate per run)
 
     @property
     def targets(self) -> tuple[Target, ...]:
@@ -347,27 +352,39 @@ def _picked(values: Mapping[str, Any], schema: Schema) -> dict[str, Any]:
 
 class Baseline:
     """The scenario with the fixed ``--set``s: the specs and values of its parameters, and the
-    checks of a run's overrides (the schemas the plant and controller are built with)."""
+    checks of a run's overrides (the schemas the plant, the controllers and the supervisor are
+    built with)."""
 
     def __init__(self, scn: scenario_mod.Scenario):
         from hosm_ros.nodes.controller import NODE_SCHEMA as CONTROLLER_NODE_SCHEMA
         from hosm_ros.nodes.plant import NODE_SCHEMA
+        from hosm_ros.supervision import SUPERVISOR_SCHEMA
         from plant_sim.model import ModelError
         self.scenario = scn
+        self.supervisor_name = scn.supervisor.name if scn.supervisor is not None else None
         try:
-            sim, self.controller, _ = offline.build(scn)
-        except (SchemaError, ModelError, scenario_mod.ScenarioError) as exc:
+            if scn.supervisor is None:
+                sim, controller, _ = offline.build(scn)
+                self.controllers = {scn.controllers[0].name: controller}
+                self.supervisor_values: dict[str, Any] = {}
+            else:
+                sim, self.controllers, settings, _ = offline.build_supervised(scn)
+                self.supervisor_values = {f.name: getattr(settings, f.name) for f in dataclasses.fields(settings)}
+        except (SchemaError, ModelError, scenario_mod.ScenarioError, ValueError) as exc:
             msg = f'scenario {scn.name} with these --set values cannot run: {exc}'
             raise SpecError(msg) from None
+        self.supervisor_schema = SUPERVISOR_SCHEMA
         self.plant_name = scn.plant.name
-        self.controller_name = scn.controllers[0].name
+        #: the first controller: a supervised run's figures are judged on its channels
+        self.controller_name = next(iter(self.controllers))
+        self.controller = self.controllers[self.controller_name]
+        self.controller_values = {c.name: {**c.file_parameters(), **c.parameters} for c in scn.controllers}
         self.plant_values = {**scn.plant.file_parameters(), **scn.plant.parameters}
         model_type, params_type = MODELS[self._model_name()]
         self.plant_schemas = (Schema.from_dataclass(params_type), disturbance_parameters(model_type),
                               Schema.from_dataclass(SimulationSettings))
         self.node_schema = NODE_SCHEMA
         self.controller_node_schema = CONTROLLER_NODE_SCHEMA
-        self.controller_values = offline._controller_values(scn)
         self.initial_state = tuple(float(v) for v in sim.x)
         self.state_names = tuple(sim.model.state_names)
         self.dt = float(sim.settings.dt)
@@ -375,6 +392,11 @@ class Baseline:
         self.model_type, self.params_type = model_type, params_type
         self.limits = sim.model.input_limits()
         self.tracked = tuple(self.controller.values['tracked_outputs'])
+        others = {name: tuple(c.values['tracked_outputs']) for name, c in self.controllers.items()}
+        if any(tracked != self.tracked for tracked in others.values()):
+            msg = (f'scenario {scn.name}: its controllers track different outputs '
+                   f'({", ".join(f"{n}: {list(t)}" for n, t in others.items())}); a sweep judges one set of channels')
+            raise SpecError(msg)
 
     def _model_name(self) -> str:
         return str(self.plant_values.get('model') or scenario_mod.PLANT_EXECUTABLES[self.scenario.plant.executable])
@@ -383,16 +405,19 @@ class Baseline:
         """The schemas of ``target``'s node that a run is built from, and its node settings'."""
         if target.node == self.plant_name:
             return [*self.plant_schemas, self.node_schema], self.node_schema
-        if target.node == self.controller_name:
-            return [self.controller.schema, self.controller_node_schema], self.controller_node_schema
-        msg = f'{option} {target.label}: only the plant and the controller are run offline'
+        if target.node in self.controllers:
+            return [self.controllers[target.node].schema, self.controller_node_schema], self.controller_node_schema
+        if target.node == self.supervisor_name:
+            return [self.supervisor_schema], self.supervisor_schema
+        msg = f'{option} {target.label}: only the plant, the controllers and the supervisor are run offline'
         raise SpecError(msg)
 
     def spec(self, option: str, target: Target) -> ParamSpec:
         """The schema entry of a varied target; refuses one that cannot vary (module docstring)."""
         schemas, settings = self._schemas(option, target)
         spec = next((s.specs[target.name] for s in schemas if target.name in s.specs), None)
-        if spec is None or (spec.name in settings.specs and spec.name not in VARYING_NODE_SETTINGS
+        varying = VARYING_SUPERVISOR_SETTINGS if target.node == self.supervisor_name else VARYING_NODE_SETTINGS
+        if spec is None or (spec.name in settings.specs and spec.name not in varying
                             and not any(spec.name in s.specs for s in schemas if s is not settings)):
             kind = 'a node setting' if spec is not None else 'not a model, simulation or law parameter'
             msg = f'{option} {target.label}: cannot vary over the runs ({kind}); the model\'s and the law\'s do'
@@ -418,10 +443,12 @@ class Baseline:
 
     def value(self, target: Target) -> Any:
         """The scenario's value of ``target``'s parameter (a float or a tuple of floats)."""
-        if target.node == self.controller_name:
+        if target.node in self.controllers:
             if target.name == 'dt':
-                return float(self.controller_values.get('dt', self.dt))
-            return self.controller.values[target.name]
+                return float(self.controller_values[target.node].get('dt', self.dt))
+            return self.controllers[target.node].values[target.name]
+        if target.node == self.supervisor_name:
+            return self.supervisor_values[target.name]
         if target.name == 'initial_state':
             return self.initial_state
         if target.name == 'duration':
@@ -471,28 +498,25 @@ class Baseline:
             if x0 and len(x0) != len(self.state_names):
                 reasons.append(f'initial_state needs {len(self.state_names)} entries {self.state_names}')
             reasons += self._setting_problems(plant, self.node_schema, self.plant_values)
-        controller = overrides.get(self.controller_name, {})
-        law = {k: v for k, v in controller.items() if k not in self.controller_node_schema.specs}
-        if law:
-            reasons += self.controller.check(law)
-        reasons += self._setting_problems(controller, self.controller_node_schema, self.controller_values)
+        for name, controller in self.controllers.items():
+            given = overrides.get(name, {})
+            law = {k: v for k, v in given.items() if k not in self.controller_node_schema.specs}
+            if law:
+                reasons += [f'{name}: {r}' if len(self.controllers) > 1 else r for r in controller.check(law)]
+            reasons += self._setting_problems(given, self.controller_node_schema, self.controller_values[name])
+        if self.supervisor_name is not None:
+            reasons += self._setting_problems(overrides.get(self.supervisor_name, {}), self.supervisor_schema,
+                                              self.supervisor_values, VARYING_SUPERVISOR_SETTINGS)
         return reasons
 
     @staticmethod
-    def _setting_problems(given: Mapping[str, Any], schema: Schema, values: Mapping[str, Any]) -> list[str]:
+    def _setting_problems(given: Mapping[str, Any], schema: Schema, values: Mapping[str, Any],
+                          varying: Sequence[str] = VARYING_NODE_SETTINGS) -> list[str]:
         """What ``schema`` (a node's settings) says of the settings among ``given``."""
-        settings = {k: v for k, v in given.items() if k in schema.specs and k in VARYING_NODE_SETTINGS}
+        settings = {k: v for k, v in given.items() if k in schema.specs and k in varying}
         if not settings:
             return []
         return schema.validate(_picked({**values, **settings}, schema))
-
-
-def batch_problem(scn: scenario_mod.Scenario) -> str | None:
-    """Why ``scn`` cannot run batched (:func:`hosm_ros.offline.batch_problem`), None if it can."""
-    if hasattr(offline, 'batch_problem'):
-        return offline.batch_problem(scn)
-    n = len(scn.controllers)
-    return None if n == 1 else f'offline runs take exactly one controller, not {n}'
 
 
 def _fixed(scn: scenario_mod.Scenario, sets: Sequence[str], duration: float | None) -> Overrides:
@@ -520,10 +544,6 @@ def plan(scn: scenario_mod.Scenario, grids: Sequence[str] = (), varies: Sequence
         raise SpecError(msg)
     if varies and n is None:
         msg = '--vary needs -n N, the number of draws'
-        raise SpecError(msg)
-    why = batch_problem(scn)
-    if why:
-        msg = f'scenario {scn.name} cannot be swept offline: {why.removeprefix(f"scenario {scn.name} ")}'
         raise SpecError(msg)
     fixed = _fixed(scn, sets, duration)
     grid_items = [parse_grid(item, scn) for item in grids]
@@ -582,7 +602,7 @@ def plan(scn: scenario_mod.Scenario, grids: Sequence[str] = (), varies: Sequence
             runs.append(RunSpec(len(runs), point, k if draws else -1, values, overrides))
     check_runs(base, runs, labels)
     return Plan(scn.name, fixed, tuple(axes), tuple(draws), n or 0, seed, tuple(runs), base.tracked, base.state_names,
-                tuple(i for i, shapes in enumerate(shaping) if shapes))
+                tuple(i for i, shapes in enumerate(shaping) if shapes), offline.batch_problem(scn) is None)
 
 
 def _value_kind(spec: ParamSpec) -> str:

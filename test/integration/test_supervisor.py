@@ -11,6 +11,7 @@ import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
@@ -101,6 +102,25 @@ def test_two_runs_with_the_same_schedule_record_identical_bags(two_runs):
         assert a[topic] == b[topic], topic
     assert len(a['/plant/command']) == 1500 and len(a['/supervisor/events']) >= 3
 
+
+
+def test_the_offline_supervised_run_is_the_lockstep_run(two_runs):
+    """hosm_ros.offline (hosm sweep's runs) steps a supervised scenario as the lockstep run over
+    ROS does: the same controller commands every step, with the same command and plant state (to
+    rounding: the nodes read the time from the stamp's nanoseconds), and the same switches."""
+    from hosm_ros import offline
+    run = offline.simulate('motor_switching', duration=1.5, overrides={'supervisor': {'schedule_times': [0.5, 1.0]}})
+    bag = two_runs[MODES.index('separate')]
+    commands = read(bag, '/plant/command')
+    assert list(run.controller) == [c.controller for c in commands]
+    assert run.u[:, 0] == pytest.approx([c.input[0] for c in commands], rel=1e-9, abs=1e-12)
+    states = [s for s in read(bag, '/plant/state') if not s.final]
+    assert len(states) == len(run.t) == 1500
+    assert np.asarray(run.trajectory.x) == pytest.approx(np.array([s.state for s in states]), rel=1e-9, abs=1e-12)
+    ros = [(e.from_controller, e.to_controller, e.effective_step, e.source, e.bumpless) for e in switches(bag)]
+    assert [(w.from_controller, w.to_controller, w.step, w.source, w.bumpless) for w in run.switches] == ros
+    assert [w.bump for w in run.switches] == pytest.approx([e.bump for e in switches(bag)], abs=1e-12)
+    assert run.faults == () and run.stop_reason is None
 
 @pytest.mark.parametrize('mode', MODES)
 def test_the_bumpless_switch_continues_the_command(two_runs, mode):

@@ -114,12 +114,6 @@ def test_a_fixed_set_and_duration_are_checked_and_carried(motor):
     assert [r.overrides for r in plan.runs] == [{'controller': {'lam': 0.4}, 'motor_plant': {'duration': 1.5}}]
 
 
-def test_a_supervised_scenario_is_refused_with_the_reason():
-    scn = offline.load('motor_switching')
-    with pytest.raises(spec.SpecError, match='^scenario motor_switching cannot be swept offline: '):
-        spec.plan(scn, ['khan:lam=0.3,0.4'])
-
-
 @pytest.mark.parametrize('value', [0.1 + 0.2, 1e-05, 2.5e20, -3.0e-300, 1 / 3, 5.0, 123456789.123456789])
 def test_set_arguments_read_back_at_full_precision(value):
     assert yaml.safe_load(spec.value_text(value)) == value
