@@ -15,8 +15,9 @@ when it stops answering (``command_timeout``), sends a non-finite command, or it
 variable leaves the envelope; the supervisor then hands over to ``fallback_controller`` at
 once. Without a ready fallback the run is halted (the plant waits in lockstep, holds the
 command in realtime) until a controller is switched to or one answers again: then the
-fallback, or else the one that answered, takes over, bumpless. Its status (``~/status``, transient local: the ``STATE_*`` constants per controller) and
-every request, switch and fault (``~/events``) are recorded.
+fallback, or else the one that answered, takes over, bumpless. Its status (``~/status``,
+transient local: the ``STATE_*`` constants per controller) and every request, switch and
+fault (``~/events``) are recorded.
 
 The states of the controllers and of the run, their transitions, the start rule (a controller
 missing at step 0) and the stall rule are in :mod:`hosm_ros.supervision`; this node applies
