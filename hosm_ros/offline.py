@@ -475,11 +475,13 @@ def _resolved(scn: scenario_mod.Scenario) -> scenario_mod.Scenario:
 
 
 def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float | None = None,
-                   params: Path | None = None, signals: Sequence[str] | None = None) -> BatchRun:
+                   params: Path | None = None, signals: Sequence[str] | None = None,
+                   outputs: Sequence[str] | None = None, states: Sequence[str] | None = None) -> BatchRun:
     """Run a scenario once per entry of ``runs`` (overrides as :func:`simulate` takes them),
     all together: run ``j`` gives what ``simulate(name_or_path, duration, params, runs[j])``
     gives. ``signals`` names the signals of :data:`BATCH_SIGNALS` to keep (default: all; a
-    large batch of long runs may keep only some)."""
+    large batch of long runs may keep only some), ``outputs`` and ``states`` the rows of ``y``
+    and ``x`` kept (default: all; the :class:`BatchRun` names only those kept)."""
     keep = tuple(BATCH_SIGNALS if signals is None else signals)
     unknown = [name for name in keep if name not in BATCH_SIGNALS]
     if unknown:
@@ -498,7 +500,18 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
     model, dt, count = sim.model, sim.settings.dt, len(scenarios)
     limits = np.array([round((duration or scn.duration) / dt) for scn in scenarios])
     total = int(limits.max())
-    rows = {'x': len(model.state_names), 'y': len(model.output_names), 'u': len(model.input_names),
+    output_names = tuple(model.output_names if outputs is None else outputs)
+    state_names = tuple(model.state_names if states is None else states)
+    for kind, chosen, known in (('outputs', output_names, model.output_names), ('states', state_names,
+                                                                                 model.state_names)):
+        if any(name not in known for name in chosen):
+            msg = f'simulate_batch: {model.name} has the {kind} {", ".join(known)}, not {", ".join(chosen)}'
+            raise ValueError(msg)
+    # the rows kept of y and x: a slice when they are all of them (a view, no copy a step)
+    y_rows = slice(None) if output_names == tuple(model.output_names) else \
+        [model.output_names.index(n) for n in output_names]
+    x_rows = slice(None) if state_names == tuple(model.state_names) else [model.state_names.index(n) for n in state_names]
+    rows = {'x': len(state_names), 'y': len(output_names), 'u': len(model.input_names),
             's': controller.channels, 'reference': controller.channels}
     # each kept signal written in place, step by step (np.empty: pages of steps never reached
     # are never touched)
@@ -530,9 +543,9 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
             times[k] = t
             kept = k + 1
             if 'x' in record:
-                record['x'][k] = sim.x
+                record['x'][k] = sim.x[x_rows]
             if 'y' in record:
-                record['y'][k] = yk
+                record['y'][k] = yk[y_rows]
             for name in ('s', 'reference'):
                 if name in record:
                     for i, v in enumerate(getattr(step, name)):
@@ -555,7 +568,7 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
                 break
     out = {name: _ended(record[name][:kept], steps) if name in record else None for name in BATCH_SIGNALS}
     return BatchRun(times[:kept].copy(), out['x'], out['y'], out['u'], out['s'], out['reference'], steps,
-                    tuple(reasons), tuple(model.output_names), tuple(model.state_names))
+                    tuple(reasons), output_names, state_names)
 
 
 def _rows(values: Sequence[Any], runs: int) -> np.ndarray:

@@ -31,7 +31,7 @@ from hosm_ros.sweep import figures_of_merit, spec
 #: numpy's fixed cost per operation, so a motor_position run-step at 10 kHz costs 4.2 us in a
 #: batch of 64, 0.94 us in one of 250 and 0.53 us in one of 500, measured here in one command;
 #: 500 makes 1000 runs one chunk per core of a 2-core machine, and a chunk's kept signals at
-#: 50,000 steps about 1.4 GB).
+#: 50,000 steps about 0.8 GB: the tracked output, the input, s and the reference).
 CHUNK = 500
 #: Runs per chunk at most when each run is simulated alone (a supervised scenario): one, so that
 #: every worker has runs to do and the progress bar moves with each (a run takes about a second,
@@ -60,12 +60,15 @@ class Chunk:
         return len(pickle.dumps(self)), len(pickle.dumps(list(rows or [])))
 
 
-def _simulated(chunk: Chunk, signals: tuple[str, ...]) -> Iterator[tuple[int, spec.Overrides, Any]]:
-    """Each run of ``chunk`` as (index, overrides, OfflineRun), a batch keeping ``signals``."""
+def _simulated(chunk: Chunk, signals: tuple[str, ...], outputs: tuple[str, ...],
+               states: tuple[str, ...]) -> Iterator[tuple[int, spec.Overrides, Any]]:
+    """Each run of ``chunk`` as (index, overrides, OfflineRun), a batch keeping ``signals`` and
+    of ``y`` and ``x`` the rows of ``outputs`` and ``states``."""
     params = None if chunk.params is None else Path(chunk.params)
     overrides = [ov for _, ov in chunk.runs]
     if chunk.batched:
-        batch = offline.simulate_batch(chunk.scenario, overrides, params=params, signals=signals)
+        batch = offline.simulate_batch(chunk.scenario, overrides, params=params, signals=signals, outputs=outputs,
+                                       states=states)
         for i, (index, ov) in enumerate(chunk.runs):
             yield index, ov, batch.run(i)
         return
@@ -78,8 +81,12 @@ def run_chunk(chunk: Chunk) -> list[Row]:
     params = None if chunk.params is None else Path(chunk.params)
     base = spec.Baseline(offline.load(chunk.scenario, params, chunk.fixed))
     rows = []
-    signals = SIGNALS + (('x',) if figures_of_merit.DISTANCE_STATE in base.state_names else ())
-    for index, ov, run in _simulated(chunk, signals):
+    distance = figures_of_merit.DISTANCE_STATE in base.state_names
+    signals = SIGNALS + (('x',) if distance else ())
+    # the figures read the tracked outputs and the distance state: only those rows are kept (a
+    # 500-run chunk of 50,000 steps keeps 200 MB of y for one tracked output, not 800 MB for four)
+    states = (figures_of_merit.DISTANCE_STATE,) if distance else ()
+    for index, ov, run in _simulated(chunk, signals, base.tracked, states):
         end_steps = round(base.run_duration(ov) / base.dt)
         figures = figures_of_merit.run_figures(run, base.tracked, base.dt, base.input_limits(ov), base.state_names,
                                                end_steps, chunk.band, chunk.hf_cutoff)

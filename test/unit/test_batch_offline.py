@@ -156,3 +156,15 @@ def test_runs_of_different_durations_end_at_their_own():
 def test_runs_a_batch_cannot_hold_are_refused(runs, words):
     with pytest.raises(ValueError, match=words):
         simulate_batch('motor_position', runs, duration=0.01)
+
+
+def test_a_batch_keeps_only_the_outputs_and_states_asked_for():
+    runs = [{}, {'controller': {'lam': [0.4]}}]
+    full = simulate_batch('motor_position', runs, duration=0.05)
+    some = simulate_batch('motor_position', runs, duration=0.05, outputs=('theta_deg',), states=('current',))
+    assert some.output_names == ('theta_deg',) and some.state_names == ('current',)
+    assert some.y.shape == (50, 1, 2) and some.x.shape == (50, 1, 2)
+    assert np.array_equal(some.y[:, 0], full.y[:, full.output_names.index('theta_deg')])
+    assert np.array_equal(some.run(1).state('current'), full.run(1).state('current'))
+    with pytest.raises(ValueError, match='has the outputs theta, omega, theta_deg, speed_rpm, not speed'):
+        simulate_batch('motor_position', runs, duration=0.05, outputs=('speed',))
