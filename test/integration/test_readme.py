@@ -213,7 +213,9 @@ class Job:
     err: Path
 
     def output(self) -> str:
-        return self.out.read_text(errors='replace') + self.err.read_text(errors='replace')
+        """What the job wrote so far ('' before its shell made its files: a loaded machine may
+        start it after the test first looks)."""
+        return ''.join(p.read_text(errors='replace') for p in (self.out, self.err) if p.exists())
 
 
 class TourShell:
