@@ -286,27 +286,33 @@ def test_killing_the_active_controller_makes_the_supervisor_fall_back(ros_env, p
     assert any(e.kind == 3 for e in read(run.bag, '/supervisor/events')), 'the fault is in the bag'
 
 
-def test_a_controller_publishing_nan_is_never_passed_to_the_plant(ros_env, probe, running):
-    """The test's own node stands in as a controller 'fake' of the run (it stamps the run id of
-    the states it answers) that answers with NaN from step 200 to 399; once it answers again it
-    is re-activated by a request."""
-    from hosm_msgs.msg import ControlCommand, PlantState, SupervisorEvent
+def fake_controller(node, value_of, takeover: float) -> None:
+    """The test's own ``node`` stands in as a controller 'fake' of the run: it answers each
+    plant state with ``value_of(state)`` (stamped with the state's run id) and ``set_active``
+    with the command ``takeover``."""
+    from hosm_msgs.msg import ControlCommand, PlantState
     from hosm_msgs.srv import SetActive
     from hosm_ros.nodes.common import DATA_QOS
-    node = probe.node
     pub = node.create_publisher(ControlCommand, '/fake/command', DATA_QOS)
 
     def answer(state):
         if not state.final:
-            value = float('nan') if 200 <= state.step < 400 else 0.0
             pub.publish(ControlCommand(header=state.header, step=state.step, controller='fake', run_id=state.run_id,
-                                       input_names=list(state.input_names), input=[value]))
+                                       input_names=list(state.input_names), input=[value_of(state)]))
 
     def set_active(request, response):
-        response.ok, response.message, response.command = True, 'fake', [0.0]
+        response.ok, response.message, response.command = True, 'fake', [takeover]
         return response
     node.create_subscription(PlantState, '/plant/state', answer, DATA_QOS)
     node.create_service(SetActive, '/fake/set_active', set_active)
+
+
+def test_a_controller_publishing_nan_is_never_passed_to_the_plant(ros_env, probe, running):
+    """The test's own node stands in as a controller 'fake' of the run (it stamps the run id of
+    the states it answers) that answers with NaN from step 200 to 399; once it answers again it
+    is re-activated by a request."""
+    from hosm_msgs.msg import SupervisorEvent
+    fake_controller(probe.node, lambda state: float('nan') if 200 <= state.step < 400 else 0.0, 0.0)
     events = probe.collect(SupervisorEvent, '/supervisor/events')
     run = running('--set', 'supervisor:controllers=[fake, pid]', '--set', 'supervisor:active_controller=fake',
                   '--set', 'supervisor:schedule_times=[]', '--set', 'supervisor:schedule_controllers=[]',
@@ -340,26 +346,13 @@ def test_a_halted_run_goes_on_once_its_controller_answers_again(ros_env, probe, 
     run is halted (in lockstep the plant waits); the plant publishes the unanswered state again
     after resend_period, fake answers it with a finite command and takes over again at step 200,
     bumpless: the run goes on without anyone switching by hand."""
-    from hosm_msgs.msg import ControlCommand, PlantState, SupervisorEvent
-    from hosm_msgs.srv import SetActive
-    from hosm_ros.nodes.common import DATA_QOS
-    node = probe.node
-    pub = node.create_publisher(ControlCommand, '/fake/command', DATA_QOS)
+    from hosm_msgs.msg import PlantState, SupervisorEvent
     answers: dict[int, int] = {}
 
-    def answer(state):
-        if state.final:
-            return
+    def value_of(state) -> float:
         answers[state.step] = answers.get(state.step, 0) + 1
-        value = float('nan') if state.step == 200 and answers[200] == 1 else 0.1
-        pub.publish(ControlCommand(header=state.header, step=state.step, controller='fake', run_id=state.run_id,
-                                   input_names=list(state.input_names), input=[value]))
-
-    def set_active(request, response):
-        response.ok, response.message, response.command = True, 'fake', [0.1]
-        return response
-    node.create_subscription(PlantState, '/plant/state', answer, DATA_QOS)
-    node.create_service(SetActive, '/fake/set_active', set_active)
+        return float('nan') if state.step == 200 and answers[200] == 1 else 0.1
+    fake_controller(probe.node, value_of, 0.1)
     events = probe.collect(SupervisorEvent, '/supervisor/events')
     states = probe.collect(PlantState, '/plant/state')
     run = running('--set', 'supervisor:controllers=[fake]', '--set', 'supervisor:active_controller=fake',
