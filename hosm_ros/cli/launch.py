@@ -71,7 +71,8 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
     p.add_argument('--duration', type=float, help='override the scenario\'s sim duration (s)')
     p.add_argument('--mode', choices=('lockstep', 'realtime'), help='override the scenario\'s mode')
     p.add_argument('--set', action='append', default=[], metavar='NODE:NAME=VALUE',
-                   help='override a node parameter, e.g. controller:u0=0.3 (repeatable)')
+                   help='override a node parameter, e.g. controller:u0=0.3 (repeatable); VALUE is read as YAML, '
+                        'nothing after = is the empty string')
     p.add_argument('--no-record', action='store_true', help='run without the recorder (no bag)')
     p.add_argument('--no-summary', action='store_true', help='do not print the run summary')
     p.add_argument('--composed', action='store_true',

@@ -30,7 +30,9 @@ class OverrideError(ValueError):
 
 
 def parse(items: Iterable[str]) -> dict[str, dict[str, object]]:
-    """``['controller:u0=0.3']`` -> ``{'controller': {'u0': 0.3}}``; the value is read as YAML."""
+    """``['controller:u0=0.3']`` -> ``{'controller': {'u0': 0.3}}``; the value is read as YAML,
+    and nothing after the ``=`` is the empty string (``supervisor:fallback_controller=``: none),
+    not YAML's null, which no string parameter takes (write ``null`` for that)."""
     result: dict[str, dict[str, object]] = {}
     for item in items:
         node, sep, rest = item.partition(':')
@@ -42,7 +44,7 @@ def parse(items: Iterable[str]) -> dict[str, dict[str, object]]:
             msg = '--set cannot give run_id: hosm launch names each run itself'
             raise OverrideError(msg)
         try:
-            parsed = yaml.safe_load(value)
+            parsed = yaml.safe_load(value) if value.strip() else ''
         except yaml.YAMLError as exc:
             msg = f'--set {item!r}: the value is not YAML: {" ".join(str(exc).split())}'
             raise OverrideError(msg) from None

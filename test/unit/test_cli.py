@@ -135,6 +135,12 @@ def test_set_values_are_yaml():
         'controller': {'u0': 0.3, 'reference_values': [1, 2]}, 'recorder': {'topics': ['/a']}}
 
 
+def test_nothing_after_the_equals_sign_is_the_empty_string():
+    assert overrides.parse(['supervisor:fallback_controller=', "khan:form=''", 'recorder:output= ']) == {
+        'supervisor': {'fallback_controller': ''}, 'khan': {'form': ''}, 'recorder': {'output': ''}}
+    assert overrides.parse(['supervisor:fallback_controller=null']) == {'supervisor': {'fallback_controller': None}}
+
+
 def load(name: str) -> scenario_mod.Scenario:
     return scenario_mod.load(PARAMS / 'scenarios' / f'{name}.yaml', PARAMS)
 
