@@ -34,9 +34,9 @@ initial_state or reference; NODE may be "plant" or "controller" for the scenario
   P/100 of it. Grids and draws combine: every grid point gets the same N draws.
   Any parameter of the plant's model, disturbances, simulation settings, initial state and
   duration, and of the controller's law, channels and dt varies; runs that differ in dt, an
-  integrator, a choice or an integer are batched apart. A supervised scenario (motor_switching)
-  runs one run at a time, as its lockstep run over ROS; its targets name its nodes
-  (khan:lam, pid:kp, supervisor:schedule_times[0], supervisor:envelope).
+  integrator, a choice or an integer other than the seed are batched apart. A supervised
+  scenario (motor_switching) runs one run at a time, as its lockstep run over ROS; its
+  targets name its nodes (khan:lam, pid:kp, supervisor:schedule_times[0], supervisor:envelope).
 
 a run alone: every row's "set" column holds its --set arguments at full precision:
   hosm launch SCENARIO <set>       (over ROS; or offline.simulate with those overrides)
