@@ -166,13 +166,18 @@ def build(scn: scenario_mod.Scenario) -> tuple[Simulation, Controller, Disturban
                '(a supervised scenario: build_supervised)')
         raise scenario_mod.ScenarioError(msg)
     sim, schedule = build_plant(scn)
-    model = sim.model
-    controller, gains = _controller(_controller_values(scn), sim.settings.dt, tuple(model.output_names))
-    d0 = schedule.at(0.0)
+    return sim, _configured(_controller_values(scn), sim, schedule), schedule
+
+
+def _configured(values: Mapping[str, Any], sim: Simulation, schedule: DisturbanceSchedule) -> Controller:
+    """A controller with ``values`` for ``sim``'s plant, configured and reset: set points are
+    checked against the model under the disturbances at t = 0, as the node checks them."""
+    model, d0 = sim.model, schedule.at(0.0)
+    controller, gains = _controller(values, sim.settings.dt, tuple(model.output_names))
     controller.setpoint_problems = lambda sp: model.setpoint_problems(sp, d0)
     controller.configure(gains)
     controller.reset()
-    return sim, controller, schedule
+    return controller
 
 
 def with_overrides(scn: scenario_mod.Scenario, overrides: Overrides | None) -> scenario_mod.Scenario:
@@ -250,16 +255,8 @@ def build_supervised(scn: scenario_mod.Scenario) -> tuple[Simulation, dict[str, 
         msg = (f'scenario {scn.name}: the supervisor names {", ".join(unknown)}, which the scenario does not start '
                f'(its controllers: {", ".join(nodes)})')
         raise scenario_mod.ScenarioError(msg)
-    model, d0 = sim.model, schedule.at(0.0)
-    controllers = {}
-    for name in settings.controllers:
-        node = nodes[name]
-        controller, gains = _controller({**node.file_parameters(), **node.parameters}, sim.settings.dt,
-                                        tuple(model.output_names))
-        controller.setpoint_problems = lambda sp: model.setpoint_problems(sp, d0)
-        controller.configure(gains)
-        controller.reset()
-        controllers[name] = controller
+    controllers = {name: _configured({**nodes[name].file_parameters(), **nodes[name].parameters}, sim, schedule)
+                   for name in settings.controllers}
     return sim, controllers, settings, schedule
 
 
