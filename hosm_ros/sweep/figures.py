@@ -50,14 +50,39 @@ def _values(rows: Sequence[Mapping[str, Any]], column: str) -> np.ndarray:
     return np.array([math.nan if r.get(column) is None else float(r[column]) for r in rows])
 
 
+def geometric(values: Sequence[float]) -> bool:
+    """Whether ``values`` are positive, spread over at least a decade and evenly spaced on a log
+    scale (each ratio within 10 % of the mean ratio): an axis drawn on a log scale."""
+    v = np.asarray(values, dtype=float)
+    if len(v) < 3 or not np.all(v > 0) or v.max() < 10 * v.min():
+        return False
+    ratios = np.log(v[1:] / v[:-1])
+    return bool(np.all(np.abs(ratios - ratios.mean()) <= 0.1 * abs(ratios.mean())))
+
+
 def _positions(ax, axis: Axis, which: str) -> np.ndarray:
-    """Where ``axis``'s values go on ``which`` ('x' or 'y'): the numbers themselves, or for
-    names and flags (an integrator, a choice) one place each, in the order given, labelled."""
+    """Where ``axis``'s values go on ``which`` ('x' or 'y'): the numbers themselves (on a log
+    scale when they are :func:`geometric`, as a grid of sampling periods is), or for names and
+    flags (an integrator, a choice) one place each, in the order given, labelled."""
     if axis.numeric:
+        if geometric(axis.values):
+            getattr(ax, f'set_{which}scale')('log')
         return np.array(axis.values, dtype=float)
     places = np.arange(len(axis.values), dtype=float)
     getattr(ax, f'set_{which}ticks')(places, [str(v) for v in axis.values])
     return places
+
+
+def _edges(places: np.ndarray, log: bool) -> np.ndarray:
+    """The cell edges around ``places`` (midway between neighbours; on a log scale, midway in
+    the logarithm), so that every cell is as wide as its neighbours on the scale drawn."""
+    p = np.log(places) if log else places
+    if len(p) == 1:
+        edges = np.array([p[0] - 0.5, p[0] + 0.5]) if not log else np.array([p[0] - 0.1, p[0] + 0.1])
+    else:
+        mid = (p[1:] + p[:-1]) / 2
+        edges = np.concatenate([[p[0] - (mid[0] - p[0])], mid, [p[-1] + (p[-1] - mid[-1])]])
+    return np.exp(edges) if log else edges
 
 
 def _grid_map(ax, plan: Plan, rows: Sequence[Mapping[str, Any]], column: str) -> None:
@@ -76,7 +101,9 @@ def _grid_map(ax, plan: Plan, rows: Sequence[Mapping[str, Any]], column: str) ->
     log = len(finite) and finite.min() > 0 and finite.max() / finite.min() > LOG_SPAN
     norm = LogNorm(finite.min(), finite.max()) if log else None
     x, y = _positions(ax, b, 'x'), _positions(ax, a, 'y')
-    mesh = ax.pcolormesh(x, y, np.ma.masked_invalid(value), shading='nearest', cmap='viridis', norm=norm)
+    edges_x = _edges(x, ax.get_xscale() == 'log')
+    edges_y = _edges(y, ax.get_yscale() == 'log')
+    mesh = ax.pcolormesh(edges_x, edges_y, np.ma.masked_invalid(value), shading='flat', cmap='viridis', norm=norm)
     ax.figure.colorbar(mesh, ax=ax, label=column + (' (median over draws)' if plan.draws else ''))
     for (i, j) in np.ndindex(shape):
         if share[i, j] < 1.0:
@@ -101,6 +128,11 @@ def _grid_curve(ax, plan: Plan, rows: Sequence[Mapping[str, Any]], column: str) 
     ax.plot(x[ok], v[ok], 'o', ms=4, label='converged')
     ax.plot(x[~ok], np.where(np.isnan(v[~ok]), np.nanmax(v) if np.isfinite(v).any() else 0.0, v[~ok]), 'x',
             color='red', ms=7, label='not converged (NaN drawn at the top)')
+    finite = v[np.isfinite(v)]
+    # a log scale past two decades, or past one against a log axis (a power law is then a line)
+    span = 10.0 if ax.get_xscale() == 'log' else LOG_SPAN
+    if len(finite) and finite.min() > 0 and finite.max() > span * finite.min():
+        ax.set_yscale('log')
     ax.set_xlabel(axis.label)
     ax.set_ylabel(column)
     ax.legend(fontsize=7)

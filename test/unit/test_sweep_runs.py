@@ -155,3 +155,14 @@ def test_parameters_that_shape_a_batch_vary_and_each_row_equals_its_run_alone(tm
     assert back['motor_plant:integrator'] == ['rk4'] * 3 + ['euler'] * 3 + ['rk4'] * 3 + ['euler'] * 3
     assert back['motor_plant:seed'] == [r.values[3] for r in plan.runs]
     assert spec.parse_set_arguments(back['set'][4])['motor_plant']['integrator'] == 'euler'
+
+
+def test_an_axis_of_evenly_spread_decades_is_drawn_on_a_log_scale():
+    from hosm_ros.sweep import figures
+    assert figures.geometric([2.5e-4, 5e-4, 1e-3, 2e-3, 4e-3])           # a grid of sampling periods
+    assert not figures.geometric([0.25, 0.5, 0.75, 1.0, 2.5])            # even steps
+    assert not figures.geometric([1e-3, 2e-3, 4e-3])                     # less than a decade
+    assert not figures.geometric([-1.0, -10.0, -100.0])
+    edges = figures._edges(np.array([1e-3, 1e-2, 1e-1]), log=True)
+    assert np.allclose(np.log10(edges), [-3.5, -2.5, -1.5, -0.5])      # each cell a decade wide
+    assert np.allclose(figures._edges(np.array([0.0, 1.0, 3.0]), log=False), [-0.5, 0.5, 2.0, 4.0])
