@@ -74,6 +74,8 @@ FIXED_OVER_BATCH = ('dt', 'duration')
 #: noise seed: each run draws its own seed's noise).
 VARYING_KINDS = ('double', 'double_array')
 PER_RUN_INTEGERS = ('seed',)
+#: The output stage's numbers whose presence (zero or not) a batch shares: they shape it.
+SHARED_OUTPUT_STAGE = ('initial_command', 'equivalent_control_time')
 #: Kinds that do not vary at all (a list of strings is given whole, with ``--set``).
 FIXED_KINDS = ('string_array',)
 #: Node settings that change the run, and so may vary: the rest (mode, timeouts) do not.
@@ -435,8 +437,14 @@ class Baseline:
 
     def shapes(self, target: Target, spec: ParamSpec) -> bool:
         """Whether ``target`` shapes a batch (runs that differ in it are not stepped together)
-        rather than being carried per run (module docstring)."""
+        rather than being carried per run (module docstring): besides the kinds that are not
+        numbers, ``dt`` and ``duration``, a controller's numbers that a batch shares
+        (:data:`~hosm_ros.control.controller.SHARED_IN_BATCH`: the reference schedule's times,
+        the differentiator's settings; the output stage's initial command and equivalent control)."""
+        from hosm_ros.control.controller import SHARED_IN_BATCH
         if spec.name in FIXED_OVER_BATCH:
+            return True
+        if target.node in self.controllers and spec.name in (*SHARED_IN_BATCH, *SHARED_OUTPUT_STAGE):
             return True
         per_run_integer = spec.name in PER_RUN_INTEGERS and target.node == self.plant_name
         return not (spec.kind in VARYING_KINDS or per_run_integer)
@@ -490,6 +498,7 @@ class Baseline:
         """Why the plant or the controller would refuse a run with ``overrides`` (empty: none)."""
         reasons = []
         plant = overrides.get(self.plant_name, {})
+        setpoints = None     # the run's own plant's set-point check, when its model or disturbances change
         if plant:
             values = {**self.plant_values, **plant}
             for schema in self.plant_schemas:
@@ -498,16 +507,35 @@ class Baseline:
             if x0 and len(x0) != len(self.state_names):
                 reasons.append(f'initial_state needs {len(self.state_names)} entries {self.state_names}')
             reasons += self._setting_problems(plant, self.node_schema, self.plant_values)
+            if not reasons and any(k in self.plant_schemas[0].specs or k in self.plant_schemas[1].specs for k in plant):
+                setpoints = self._setpoint_check(values)
         for name, controller in self.controllers.items():
             given = overrides.get(name, {})
             law = {k: v for k, v in given.items() if k not in self.controller_node_schema.specs}
-            if law:
-                reasons += [f'{name}: {r}' if len(self.controllers) > 1 else r for r in controller.check(law)]
+            if law or setpoints is not None:
+                own = controller.setpoint_problems
+                if setpoints is not None:
+                    controller.setpoint_problems = setpoints
+                try:
+                    found = controller.check(law)
+                finally:
+                    controller.setpoint_problems = own
+                reasons += [f'{name}: {r}' if len(self.controllers) > 1 else r for r in found]
             reasons += self._setting_problems(given, self.controller_node_schema, self.controller_values[name])
         if self.supervisor_name is not None:
             reasons += self._setting_problems(overrides.get(self.supervisor_name, {}), self.supervisor_schema,
                                               self.supervisor_values, VARYING_SUPERVISOR_SETTINGS)
         return reasons
+
+    def _setpoint_check(self, values: Mapping[str, Any]) -> Callable[[dict[str, float]], list[str]]:
+        """The set-point check of a run whose plant has ``values``: its own model under its own
+        disturbances at t = 0, as the batch checks each run (a plant constant can make a set
+        point infeasible: the tanks' pipe, for one)."""
+        from plant_sim.disturbance import DisturbanceSchedule
+        model = self.model_type(self.params_type(**_picked(values, self.plant_schemas[0])))
+        d_schema = self.plant_schemas[1]
+        d0 = DisturbanceSchedule(self.model_type, {**d_schema.defaults(), **offline._pick(values, d_schema)}).at(0.0)
+        return lambda sp: model.setpoint_problems(sp, d0)
 
     @staticmethod
     def _setting_problems(given: Mapping[str, Any], schema: Schema, values: Mapping[str, Any],

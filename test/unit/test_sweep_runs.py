@@ -166,3 +166,21 @@ def test_an_axis_of_evenly_spread_decades_is_drawn_on_a_log_scale():
     edges = figures._edges(np.array([1e-3, 1e-2, 1e-1]), log=True)
     assert np.allclose(np.log10(edges), [-3.5, -2.5, -1.5, -0.5])      # each cell a decade wide
     assert np.allclose(figures._edges(np.array([0.0, 1.0, 3.0]), log=False), [-0.5, 0.5, 2.0, 4.0])
+
+
+def test_numbers_a_batch_shares_are_batched_apart():
+    """The reference schedule's times and the equivalent control's time constant are numbers,
+    but every run of a batch shares them (one schedule, one output stage): runs that differ
+    there are batched apart, each row its run alone."""
+    scn = offline.load('motor_position')
+    plan = spec.plan(scn, ['controller:reference_times[1]=1.5,2.5', 'controller:equivalent_control_time=0,0.01'],
+                     duration=2.0)
+    assert plan.shaping == (0, 1) and plan.runs[2].overrides['controller']['reference_times'][1] == 2.5
+    work = runner.chunks(plan, 'motor_position', None)
+    assert len(work) == 4
+    rows = runner.run_local(work, workers=1)
+    alone = runner.run_local(runner.chunks(plan, 'motor_position', None, batched=False), workers=1)
+    for row, one in zip(rows, alone):
+        assert row['set'] == one['set']
+        assert row['theta.iae'] == pytest.approx(one['theta.iae'], rel=1e-9)
+    assert len({r['theta.iae'] for r in rows}) == 4

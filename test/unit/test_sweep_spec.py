@@ -121,3 +121,15 @@ def test_set_arguments_read_back_at_full_precision(value):
                  'motor_plant': {'initial_state': [value, 0.0, -value]}}
     back = spec.parse_set_arguments(spec.set_arguments(overrides))
     assert back == overrides
+
+
+def test_a_plant_constant_that_makes_a_set_point_infeasible_is_refused_before_any_run():
+    """The tanks' pipe constant k1: at 2.1 the unequal levels (h1 = 1, h2 = 0.8) need a negative
+    flow of pump 2; the run is refused as its plant node and controller would refuse it."""
+    scn = offline.load('tanks_benchmark_unequal')
+    with pytest.raises(spec.SpecError) as info:
+        spec.plan(scn, ['plant:k1=2.0,2.1'])
+    text = str(info.value)
+    assert text.startswith('run 1 (tanks_plant:k1=2.1) is refused: set point h1 = 1, h2 = 0.8 is infeasible')
+    assert 'pump 2 would need a negative flow' in text and '\n' not in text
+    assert len(spec.plan(scn, ['plant:k1=1.9,2.0']).runs) == 2
