@@ -253,6 +253,8 @@ def _per_run(values: Sequence[float]) -> Any:
 #: the schedule's times (one bisection for every run), and the differentiator's settings
 #: (one differentiator design per channel).
 SHARED_IN_BATCH = ('reference_times', *DIFFERENTIATOR_SCHEMA.specs)
+#: The output stage's numbers that are given (non-zero) in every run of a batch or in none.
+GIVEN_IN_EVERY_RUN = ('initial_command', 'equivalent_control_time')
 
 
 def _numeric_gains(law: type) -> list[str]:
@@ -524,7 +526,8 @@ class Controller:
 
         Numeric parameters (references, gains, limits, directions, initial commands, the output
         stage's numbers) may differ between the runs; choices, expressions, the lengths of the
-        per-channel lists and :data:`SHARED_IN_BATCH` may not. Call :meth:`reset` before the
+        per-channel lists and :data:`SHARED_IN_BATCH` may not, and :data:`GIVEN_IN_EVERY_RUN`
+        is given in every run or in none. Call :meth:`reset` before the
         first step.
         """
         runs = [dict(v) for v in values]
@@ -547,7 +550,7 @@ class Controller:
             if any(v[name] != full[0][name] for v in full):
                 msg = f'{name} differs between the runs: every run of a batch shares it'
                 raise SchemaError(msg)
-        for name in ('initial_command', 'equivalent_control_time'):
+        for name in GIVEN_IN_EVERY_RUN:
             if len({bool(v[name]) for v in full}) > 1:
                 msg = f'{name} is given (non-zero) in some runs and not in others: a batch shares the output stage'
                 raise SchemaError(msg)

@@ -74,8 +74,6 @@ FIXED_OVER_BATCH = ('dt', 'duration')
 #: noise seed: each run draws its own seed's noise).
 VARYING_KINDS = ('double', 'double_array')
 PER_RUN_INTEGERS = ('seed',)
-#: The output stage's numbers whose presence (zero or not) a batch shares: they shape it.
-SHARED_OUTPUT_STAGE = ('initial_command', 'equivalent_control_time')
 #: Kinds that do not vary at all (a list of strings is given whole, with ``--set``).
 FIXED_KINDS = ('string_array',)
 #: Node settings that change the run, and so may vary: the rest (mode, timeouts) do not.
@@ -440,11 +438,12 @@ class Baseline:
         rather than being carried per run (module docstring): besides the kinds that are not
         numbers, ``dt`` and ``duration``, a controller's numbers that a batch shares
         (:data:`~hosm_ros.control.controller.SHARED_IN_BATCH`: the reference schedule's times,
-        the differentiator's settings; the output stage's initial command and equivalent control)."""
-        from hosm_ros.control.controller import SHARED_IN_BATCH
+        the differentiator's settings; :data:`~hosm_ros.control.controller.GIVEN_IN_EVERY_RUN`, the
+        output stage's initial command and equivalent control)."""
+        from hosm_ros.control.controller import GIVEN_IN_EVERY_RUN, SHARED_IN_BATCH
         if spec.name in FIXED_OVER_BATCH:
             return True
-        if target.node in self.controllers and spec.name in (*SHARED_IN_BATCH, *SHARED_OUTPUT_STAGE):
+        if target.node in self.controllers and spec.name in (*SHARED_IN_BATCH, *GIVEN_IN_EVERY_RUN):
             return True
         per_run_integer = spec.name in PER_RUN_INTEGERS and target.node == self.plant_name
         return not (spec.kind in VARYING_KINDS or per_run_integer)
