@@ -272,6 +272,8 @@ class Run:
         self.nodes: dict[str, subprocess.Popen[bytes] | ComposedNode] = {}
         self.recorder_failed = False
         self.workdir = Path(tempfile.mkdtemp(prefix='hosm_launch_'))
+        #: composed: the container's report of each node's end (its --report file)
+        self.report = Report(self.workdir / 'ends.txt')
 
     def params_file(self, sections: dict[str, dict[str, object]]) -> Path:
         """One parameter file holding everything each node (section) is given.
@@ -292,8 +294,7 @@ class Run:
         """The container's command line: ``nodes`` maps each name to its executable and parameters."""
         members = [arg for name, (executable, _) in nodes.items() for arg in ('--node', f'{name}={executable}')]
         run_file = self.params_file({name: params for name, (_, params) in nodes.items()})
-        return [str(exe), *members, '--report', str(self.workdir / 'ends.txt'), '--ros-args', '--params-file',
-                str(run_file)]
+        return [str(exe), *members, '--report', str(self.report.path), '--ros-args', '--params-file', str(run_file)]
 
     def parameters(self) -> tuple[dict[str, dict[str, object]], dict[str, object] | None]:
         """What :meth:`start` gives each node of the scenario (by node name) and the recorder
@@ -339,8 +340,7 @@ class Run:
                      **{node.name: (node.executable, params[node.name]) for node in scn.nodes}}
             self.spawn('container', self.container_command(exes['container'], nodes))
             if 'container' in self.procs:
-                report = Report(self.workdir / 'ends.txt')
-                self.nodes = {name: ComposedNode(self.procs['container'], report, name, name == scn.plant.name)
+                self.nodes = {name: ComposedNode(self.procs['container'], self.report, name, name == scn.plant.name)
                               for name in nodes}
             return
         if rec is not None:
@@ -453,8 +453,7 @@ class Run:
                 proc.kill()
                 proc.wait()
                 problems.append(f'the container did not stop within {CONTAINER_STOP_BOUND:g} s and was killed')
-            from hosm_ros.nodes.container import read_report
-            ends = read_report(self.workdir / 'ends.txt')
+            ends = self.report.ends()
             problems += [f'{name} exited with code {end.code}' for name, end in ends.items()
                          if end.code != 0 and not (name == 'recorder' and self.recorder_failed)]
             if proc.returncode not in (0, -signal.SIGINT, -signal.SIGTERM) and not problems:
