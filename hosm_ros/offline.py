@@ -210,7 +210,7 @@ def simulate(name_or_path: str, duration: float | None = None, params: Path | No
     sim, controller, schedule = build(scn)
     model = sim.model
     steps = round((duration or scn.duration) / sim.settings.dt)
-    t, x, y, u, s, r = [], [], [], [], [], []
+    record = _Record(sim, schedule)
     reason = None
     for _ in range(steps):
         yk = sim.measure()
@@ -218,19 +218,43 @@ def simulate(name_or_path: str, duration: float | None = None, params: Path | No
         if not all(np.isfinite(step.u)):
             reason = f'step {sim.k}: non-finite command {list(step.u)}'
             break
-        t.append(sim.t)
-        x.append(sim.x.copy())
-        y.append(yk.copy())
-        r.append(step.reference)
-        s.append(step.s)
-        sim.step(step.u, schedule.at(sim.t))
-        u.append(sim.u.copy())
+        record.apply(yk, step)
         reason = model.stop_reason(sim.x)
         if reason:
             break
-    traj = Trajectory(np.array(t), np.array(x), np.array(y), np.array(u), np.array(s),
-                      model.output_names, model.state_names)
-    return OfflineRun(traj, np.array(r), reason)
+    return record.run(reason)
+
+
+class _Record:
+    """A single run as it goes: each step applied to the plant (its command held over a period)
+    and recorded, the time, state, measurement, reference and sliding variable before it and the
+    input held over it, then the :class:`OfflineRun` of them."""
+
+    def __init__(self, sim: Simulation, schedule: DisturbanceSchedule):
+        self.sim, self.schedule = sim, schedule
+        self.t: list[float] = []
+        self.x: list[np.ndarray] = []
+        self.y: list[np.ndarray] = []
+        self.u: list[np.ndarray] = []
+        self.s: list[Any] = []
+        self.r: list[Any] = []
+
+    def apply(self, yk: np.ndarray, step: Any) -> None:
+        """Record the step before it (``yk`` measured, ``step`` the controller's), then hold its command."""
+        sim = self.sim
+        self.t.append(sim.t)
+        self.x.append(sim.x.copy())
+        self.y.append(yk.copy())
+        self.r.append(step.reference)
+        self.s.append(step.s)
+        sim.step(step.u, self.schedule.at(sim.t))
+        self.u.append(sim.u.copy())
+
+    def run(self, reason: str | None, **supervised: Any) -> OfflineRun:
+        model = self.sim.model
+        traj = Trajectory(np.array(self.t), np.array(self.x), np.array(self.y), np.array(self.u), np.array(self.s),
+                          model.output_names, model.state_names)
+        return OfflineRun(traj, np.array(self.r), reason, **supervised)
 
 
 def supervisor_settings(scn: scenario_mod.Scenario, dt: float) -> Any:
@@ -283,7 +307,8 @@ def simulate_supervised(scn: scenario_mod.Scenario, duration: float | None = Non
     envelope = EnvelopeMonitor(settings.envelope, settings.envelope_steps, settings.envelope_fraction)
     fallback = settings.fallback_controller
     steps = round((duration or scn.duration) / sim.settings.dt)
-    t, x, y, u, s, r, owner = [], [], [], [], [], [], []
+    record = _Record(sim, schedule)
+    owner: list[str] = []
     switches: list[Switch] = []
     faults: list[str] = []
     reason = None
@@ -343,14 +368,8 @@ def simulate_supervised(scn: scenario_mod.Scenario, duration: float | None = Non
             reason = f'step {k}: no controller in charge ({"; ".join(faults[-2:]) or "none answered"})'
             break
         step = answers[active]
-        t.append(tk)
-        x.append(sim.x.copy())
-        y.append(yk.copy())
-        r.append(step.reference)
-        s.append(step.s)
         owner.append(active)
-        sim.step(step.u, schedule.at(sim.t))
-        u.append(sim.u.copy())
+        record.apply(yk, step)
         why = envelope.update(step.s)
         if why:
             envelope.reset()
@@ -361,8 +380,7 @@ def simulate_supervised(scn: scenario_mod.Scenario, duration: float | None = Non
         reason = model.stop_reason(sim.x)
         if reason:
             break
-    traj = Trajectory(np.array(t), np.array(x), np.array(y), np.array(u), np.array(s), names, model.state_names)
-    return OfflineRun(traj, np.array(r), reason, tuple(owner), tuple(switches), tuple(faults))
+    return record.run(reason, controller=tuple(owner), switches=tuple(switches), faults=tuple(faults))
 
 
 #: The signals a :class:`BatchRun` can keep, each ``(K, rows, B)``.
