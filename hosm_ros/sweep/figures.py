@@ -77,8 +77,8 @@ def _edges(places: np.ndarray, log: bool) -> np.ndarray:
     """The cell edges around ``places`` (midway between neighbours; on a log scale, midway in
     the logarithm), so that every cell is as wide as its neighbours on the scale drawn."""
     p = np.log(places) if log else places
-    if len(p) == 1:
-        edges = np.array([p[0] - 0.5, p[0] + 0.5]) if not log else np.array([p[0] - 0.1, p[0] + 0.1])
+    if len(p) == 1:     # one value (never on a log scale: geometric takes three)
+        edges = np.array([p[0] - 0.5, p[0] + 0.5])
     else:
         mid = (p[1:] + p[:-1]) / 2
         edges = np.concatenate([[p[0] - (mid[0] - p[0])], mid, [p[-1] + (p[-1] - mid[-1])]])

@@ -101,7 +101,8 @@ def chunks(plan: spec.Plan, scenario: str, params: str | None, size: int = CHUNK
     an integrator, a choice, ...; one group when nothing of the kind varies). A chunk's fixed
     overrides carry its group's values, so that its runs are built as one batch. Runs simulated
     one by one (a supervised scenario) go :data:`SINGLE_CHUNK` at most to a chunk."""
-    if not (batched and plan.batched):
+    batched = batched and plan.batched
+    if not batched:
         size = min(size, SINGLE_CHUNK)
     groups: dict[tuple, list[spec.RunSpec]] = {}
     for r in plan.runs:
@@ -112,7 +113,7 @@ def chunks(plan: spec.Plan, scenario: str, params: str | None, size: int = CHUNK
         for node, values in plan.shaping_overrides(group[0]).items():
             fixed.setdefault(node, {}).update(values)
         runs = [(r.index, r.overrides) for r in group]
-        out += [Chunk(scenario, params, fixed, tuple(runs[i:i + size]), band, hf_cutoff, batched and plan.batched)
+        out += [Chunk(scenario, params, fixed, tuple(runs[i:i + size]), band, hf_cutoff, batched)
                 for i in range(0, len(runs), size)]
     return out
 
