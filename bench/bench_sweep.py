@@ -49,8 +49,9 @@ SCENARIO = 'motor_position'
 DT = 1e-4          # [s] 10 kHz (issue 14's table)
 DURATION = 5.0     # [s]
 RUNS = 1000
-#: The bench's rate on the scenario's nodes (plant: one RK4 step a period).
-RATE = {'motor_plant': {'dt': DT, 'substeps': 1, 'integrator': 'rk4'}, 'controller': {'dt': DT}}
+#: The bench's rate on the scenario's nodes (plant: one RK4 step a period), and its duration
+#: (the plant's ``duration`` is what a sweep's run lasts: without it a run lasts the scenario's 6 s).
+RATE = {'motor_plant': {'dt': DT, 'substeps': 1, 'integrator': 'rk4', 'duration': DURATION}, 'controller': {'dt': DT}}
 #: The identified constants of eq. 7.1 varied over the 1,000 runs, and their spread.
 VARIED = ('a22', 'a23', 'a32', 'a33', 'b3')
 SPREAD = 0.10
