@@ -528,9 +528,7 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
     x_rows = slice(None) if state_names == tuple(model.state_names) else [model.state_names.index(n) for n in state_names]
     rows = {'x': len(state_names), 'y': len(output_names), 'u': len(model.input_names),
             's': controller.channels, 'reference': controller.channels}
-    # each kept signal written in place, step by step (np.empty: pages of steps never reached
-    # are never touched)
-    record = {name: np.empty((total, rows[name], count)) for name in keep}
+    record = {name: _RunMajor(rows[name], count, total) for name in keep}
     times = np.empty(total)
     ends = {int(n) for n in limits}   # the steps after which some run reaches its duration
     alive = limits > 0
@@ -558,17 +556,18 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
             times[k] = t
             kept = k + 1
             if 'x' in record:
-                record['x'][k] = sim.x[x_rows]
+                record['x'].at(k)[:] = sim.x[x_rows]
             if 'y' in record:
-                record['y'][k] = yk[y_rows]
+                record['y'].at(k)[:] = yk[y_rows]
             for name in ('s', 'reference'):
                 if name in record:
+                    row = record[name].at(k)
                     for i, v in enumerate(getattr(step, name)):
-                        record[name][k, i] = v
+                        row[i] = v
             steps += alive
             sim.step(u, schedule.at(t))
             if 'u' in record:
-                record['u'][k] = sim.u
+                record['u'].at(k)[:] = sim.u
             stopped = model.stopped(sim.x)
             if stopped is not False and (stopped is True or stopped.any()):   # a bool, or one per run
                 stopped = alive & np.asarray(stopped, dtype=bool)
@@ -581,7 +580,7 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
                 ended = True
             if ended and not alive.any():
                 break
-    out = {name: _ended(record[name][:kept], steps) if name in record else None for name in BATCH_SIGNALS}
+    out = {name: record[name].finish(kept, steps) if name in record else None for name in BATCH_SIGNALS}
     return BatchRun(times[:kept].copy(), out['x'], out['y'], out['u'], out['s'], out['reference'], steps,
                     tuple(reasons), output_names, state_names)
 
@@ -594,9 +593,45 @@ def _rows(values: Sequence[Any], runs: int) -> np.ndarray:
     return out
 
 
-def _ended(values: np.ndarray, steps: np.ndarray) -> np.ndarray:
-    """``values`` ``(K, n, B)`` with NaN in every run from its end on."""
-    if values.ndim == 3:
-        ended = np.arange(values.shape[0])[:, None] >= steps[None, :]
-        values[np.broadcast_to(ended[:, None, :], values.shape)] = np.nan
-    return values
+class _RunMajor:
+    """One signal of a batch, written a step at a time, kept run by run.
+
+    A step gives ``(n, B)`` values; the figures of merit then read each run's signal over all
+    its steps. Kept as written (step-major), one run's signal is strided by ``n B`` floats (16 kB
+    for 500 runs of 4 rows), a cache line for every sample read: the figures of a
+    motor_position run at 10 kHz took 11.5 ms so, 3.2 ms with the run's samples contiguous
+    (measured here in one command). So the steps go into a block of :data:`BLOCK` steps
+    (step-major, as they come) that is moved into the run-major store when full, a block at a
+    time (both sides stay in cache). :meth:`finish` gives the ``(K, n, B)`` view that
+    :class:`BatchRun` holds: indexed as before, each run's samples contiguous.
+    """
+
+    #: Steps per block (a choice: 256 steps of 4 rows of 500 runs are 4 MB, and the copy of a
+    #: block costs about as much per sample from 64 steps on).
+    BLOCK = 256
+
+    def __init__(self, rows: int, runs: int, steps: int):
+        # np.empty: the pages of steps never reached are never touched
+        self._store = np.empty((runs, rows, steps))
+        self._block = np.empty((max(1, min(self.BLOCK, steps)), rows, runs))
+        self._first = 0    # the step in the block's first row
+
+    def at(self, k: int) -> np.ndarray:
+        """The ``(n, B)`` row to fill with step ``k``'s values (steps come in order, from 0)."""
+        if k - self._first == len(self._block):
+            self._flush(k)
+        return self._block[k - self._first]
+
+    def _flush(self, end: int) -> None:
+        """Move the block's steps ``_first .. end - 1`` into the store."""
+        self._store[:, :, self._first:end] = self._block[:end - self._first].transpose(2, 1, 0)
+        self._first = end
+
+    def finish(self, kept: int, steps: np.ndarray) -> np.ndarray:
+        """The first ``kept`` steps as ``(kept, n, B)``, NaN in every run from its end
+        (``steps[j]``) on."""
+        self._flush(kept)
+        store = self._store[:, :, :kept]
+        for j in np.flatnonzero(steps < kept):
+            store[j, :, steps[j]:] = np.nan
+        return store.transpose(2, 1, 0)
