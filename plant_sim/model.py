@@ -85,10 +85,21 @@ class Model(abc.ABC):
                 bad = np.flatnonzero(~np.all(np.isfinite(u), axis=0))
                 msg = f'{self.name}: non-finite input in run(s) {bad[:10].tolist()}{" ..." if bad.size > 10 else ""}'
             raise ModelError(msg)
-        lower, upper = self.input_limits()
-        if u.ndim == 2:
-            lower, upper = _per_run(lower), _per_run(upper)
+        lower, upper = self._bounds(u.ndim)
         return np.minimum(np.maximum(u, lower), upper)   # np.clip's values for finite u, at a third of its cost
+
+    def _bounds(self, ndim: int) -> tuple[FloatArray, FloatArray]:
+        """:meth:`input_limits` in the form that broadcasts against ``ndim``-D inputs, made once:
+        the limits are the model's parameters', fixed when it is made (a plant that changes
+        parameters makes a new model), and a batch clips every step."""
+        cache = self.__dict__.setdefault('_input_bounds', {})
+        bounds = cache.get(ndim)
+        if bounds is None:
+            lower, upper = self.input_limits()
+            if ndim == 2:
+                lower, upper = _per_run(lower), _per_run(upper)
+            bounds = cache[ndim] = (lower, upper)
+        return bounds
 
     def zero_disturbance(self) -> FloatArray:
         return np.zeros(len(self.disturbance_names))
