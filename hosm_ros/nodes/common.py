@@ -17,11 +17,13 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from hosm_ros import realtime
 from hosm_ros.environment import prepare
@@ -58,12 +60,26 @@ class HosmNode(Node):
     ``SetParameters`` request (``ros2 param load`` of a file) applied as one change.
     """
 
-    finished = False
     exit_code = 0
+    _finished = False
 
     def __init__(self, node_name: str, **kwargs):
         super().__init__(node_name, start_parameter_services=False, **kwargs)
         self.parameter_service = AtomicParameterService(self)
+        #: Called when the node finishes (:func:`run_members` wakes its executor with it).
+        self.on_finished: Callable[[], None] = lambda: None
+
+    @property
+    def finished(self) -> bool:
+        """Whether the node has finished by itself (the plant's run is complete, the recorder
+        cannot write, the supervisor cannot start); setting it wakes the process's spin."""
+        return self._finished
+
+    @finished.setter
+    def finished(self, value: bool) -> None:
+        self._finished = value
+        if value:
+            self.on_finished()
 
     def on_stop(self, executor: Executor) -> None:
         """Called once after spinning ends, before the node is destroyed."""
@@ -93,6 +109,9 @@ def make_executor() -> Executor:
     return EventsExecutor()
 
 
+#: Wall-clock seconds the executor spins between two looks at a stop request (a signal's
+#: handler only asks for the stop, which the spin loop then sees).
+SPIN_SLICE = 0.05
 #: Wall-clock seconds a stopping node gives its readers, all publishers together, to
 #: acknowledge what it published last (so the recorder has a controller's last command).
 ACK_BOUND = 1.0
@@ -199,16 +218,44 @@ def run_members(members: Sequence[Member], args: Sequence[str] | None = None,
             ended[i] = node.exit_code
             on_end(members[i].name, node.exit_code, FINISHED if node.finished else STOPPED)
 
+    # The executor spins in its own loop (C++ for the events executor) until a node finishes
+    # or SPIN_SLICE passes (for a signal's stop request to be seen), not one callback a call:
+    # a lockstep step is several callbacks, and spin_once's return to Python after each cost
+    # about 10 % of the composed mode's steps per second (measured here in one command). The
+    # slice is a steady-clock timer's: the events executor's spin_until_future_complete does
+    # not return at its timeout while callbacks keep coming, as in a lockstep loop.
+    finishing = [Future()]
+    slicer: list[tuple[HosmNode, object]] = []   # the timer and the spinning node it is on
+
+    def wake() -> None:
+        if not finishing[0].done():
+            finishing[0].set_result(None)
+
+    def keep_slicer() -> None:
+        if slicer and slicer[0][0] in spinning.values():
+            return
+        if slicer:
+            node, timer = slicer.pop()
+            node.destroy_timer(timer)
+        for node in spinning.values():
+            slicer.append((node, node.create_timer(SPIN_SLICE, wake, clock=Clock(clock_type=ClockType.STEADY_TIME))))
+            break
+
     try:
         for node in spinning.values():
+            node.on_finished = wake
             executor.add_node(node)
+        keep_slicer()
         while spinning and not stop['requested'] and not configuration_error:
-            executor.spin_once(timeout_sec=0.05)
+            executor.spin_until_future_complete(finishing[0], timeout_sec=SPIN_SLICE)
+            if finishing[0].done():
+                finishing[0] = Future()
             done = [i for i, node in spinning.items() if node.finished]
             if any(members[i].ends_run for i in done):
                 break
             for i in done:
                 end(i)
+            keep_slicer()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
