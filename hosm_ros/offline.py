@@ -46,7 +46,7 @@ from hosm_ros.control import Controller
 from plant_sim import MODELS, Simulation, SimulationSettings
 from plant_sim.batch import stack_params
 from plant_sim.closed_loop import Trajectory
-from plant_sim.model import ModelError
+from plant_sim.model import Model, ModelError
 from plant_sim.disturbance import DisturbanceSchedule, disturbance_parameters
 from plant_sim.schema import Schema, SchemaError
 
@@ -522,10 +522,9 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
         if any(name not in known for name in chosen):
             msg = f'simulate_batch: {model.name} has the {kind} {", ".join(known)}, not {", ".join(chosen)}'
             raise ValueError(msg)
-    # the rows kept of y and x: a slice when they are all of them (a view, no copy a step)
-    y_rows = slice(None) if output_names == tuple(model.output_names) else \
-        [model.output_names.index(n) for n in output_names]
-    x_rows = slice(None) if state_names == tuple(model.state_names) else [model.state_names.index(n) for n in state_names]
+    # the rows kept of y and x: a slice when they follow one another (a view, no copy a step)
+    y_rows = _rows_kept(output_names, model.output_names)
+    x_rows = _rows_kept(state_names, model.state_names)
     rows = {'x': len(state_names), 'y': len(output_names), 'u': len(model.input_names),
             's': controller.channels, 'reference': controller.channels}
     record = {name: _RunMajor(rows[name], count, total) for name in keep}
@@ -537,6 +536,8 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
     names = model.output_names
     kept = 0
     ended = not alive.all()   # some run has ended: its command is replaced
+    # a model with neither its own stop nor its own stopped never stops: not asked every step
+    can_stop = type(model).stopped is not Model.stopped or type(model).stop_reason is not Model.stop_reason
     with np.errstate(all='ignore'):
         for k in range(total):
             yk, t = sim.measure(), sim.t
@@ -568,7 +569,7 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
             sim.step(u, schedule.at(t))
             if 'u' in record:
                 record['u'].at(k)[:] = sim.u
-            stopped = model.stopped(sim.x)
+            stopped = model.stopped(sim.x) if can_stop else False
             if stopped is not False and (stopped is True or stopped.any()):   # a bool, or one per run
                 stopped = alive & np.asarray(stopped, dtype=bool)
                 for j in np.flatnonzero(stopped):
@@ -583,6 +584,15 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
     out = {name: record[name].finish(kept, steps) if name in record else None for name in BATCH_SIGNALS}
     return BatchRun(times[:kept].copy(), out['x'], out['y'], out['u'], out['s'], out['reference'], steps,
                     tuple(reasons), output_names, state_names)
+
+
+def _rows_kept(kept: Sequence[str], names: Sequence[str]) -> slice | list[int]:
+    """The rows of ``names`` that ``kept`` names, in its order: a slice where they follow one
+    another (the rows of a step taken as a view), else their indices."""
+    rows = [list(names).index(name) for name in kept]
+    if rows and rows == list(range(rows[0], rows[0] + len(rows))):
+        return slice(rows[0], rows[0] + len(rows))
+    return rows
 
 
 def _rows(values: Sequence[Any], runs: int) -> np.ndarray:

@@ -16,6 +16,7 @@ import pytest
 from hosm_ros import scenario as scenario_mod
 from hosm_ros.cli.overrides import OverrideError
 from hosm_ros.control.controller import law_class
+from hosm_ros import offline
 from hosm_ros.offline import (batch_problem, build, load, params_dir, plant_parts, simulate, simulate_batch,
                               with_overrides)
 
@@ -145,6 +146,25 @@ def test_runs_of_different_durations_end_at_their_own():
     assert math.isnan(batch.u[300, 0, 0]) and np.isfinite(batch.u[:, :, 1]).all()
     first = batch.run(0)   # what was kept, the rest empty
     assert first.u.shape == (300, 1) and first.trajectory.x.shape == (300, 0)
+
+
+def test_runs_ending_inside_a_block_or_on_its_edge_keep_their_own_steps():
+    # the batch keeps its signals a block of steps at a time (offline._RunMajor): runs that end
+    # inside a block, at its last step and after several blocks give what they give alone, NaN
+    # from their end on, each run's samples contiguous
+    block = offline._RunMajor.BLOCK
+    durations = [0.3, 2 * block / 1000, 0.7]   # motor_position at 1 kHz: 300, 512, 700 steps
+    runs = [{'motor_plant': {'duration': d}} for d in durations]
+    batch = simulate_batch('motor_position', runs)
+    assert batch.steps.tolist() == [round(d * 1000) for d in durations]
+    for j, overrides in enumerate(runs):
+        single = simulate('motor_position', overrides=overrides)
+        run = batch.run(j)
+        for signal in ('x', 'y', 'u', 's'):
+            assert _close(getattr(single.trajectory, signal), getattr(run.trajectory, signal)), (j, signal)
+        assert _close(single.reference, run.reference), j
+        assert np.isnan(batch.y[batch.steps[j]:, :, j]).all()
+        assert batch.y[:, 0, j].flags.c_contiguous
 
 
 @pytest.mark.parametrize(('runs', 'words'), [
