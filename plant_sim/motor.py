@@ -79,12 +79,17 @@ class DCMotor(Model):
         self._load = stack(0.0, -self.params.load_gain, 0.0)
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
-        if x.ndim == 1:   # one run: the matrix product of eq. (7.1), as before the batch form
-            return self._a @ x + self._b * u[0] + self._load * d[0]
-        # a batch: the three rows of eq. (7.1) (A has five non-zeros), in place on (B,) rows with
-        # per-run or shared constants: a third of the per-run matrix product's cost; each run
-        # equals its single run to the last bit or so (the product may sum in another order)
         p = self.params
+        if x.ndim == 1:
+            # one run: the three rows of eq. (7.1) (A has five non-zeros) on Python floats, in
+            # the batch's order of operations (a run of a batch equals its single run bit for
+            # bit): 1.3 us a call against 6.4 us for the matrix product A x + b u + e d
+            _, omega, current = x.tolist()
+            volts, load = float(u[0]), float(d[0])
+            return np.array((p.a12 * omega, p.a22 * omega + p.a23 * current - p.load_gain * load,
+                             p.a32 * omega + p.a33 * current + p.b3 * volts))
+        # a batch: the same rows in place on (B,) rows with per-run or shared constants: a third
+        # of the per-run matrix product's cost
         omega, current = x[1], x[2]
         dx = np.empty(x.shape)
         np.multiply(p.a12, omega, out=dx[0])

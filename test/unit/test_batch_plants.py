@@ -212,16 +212,22 @@ def test_physical_motor_batch_equals_single_runs():
                                     inputs, loads * 1e-4)
 
 
-def test_dc_motor_single_run_is_the_matrix_formula_bit_for_bit():
-    # the batch form keeps one run's f = A x + b u + e load, as eq. (7.1) reads
+def test_dc_motor_single_run_is_the_matrix_formula_and_the_batch_rows_bit_for_bit():
+    # one run's f is eq. (7.1)'s A x + b u + e load to rounding, and each run of a batch gives
+    # its single run's f to the last bit (both compute the rows in one order)
     p = MotorParams()
     model = DCMotor(p)
     a = np.array([[0.0, p.a12, 0.0], [0.0, p.a22, p.a23], [0.0, p.a32, p.a33]])
     b, e = np.array([0.0, 0.0, p.b3]), np.array([0.0, -p.load_gain, 0.0])
     rng = np.random.default_rng(4)
-    for _ in range(200):
-        x, u, d = rng.normal(size=3) * 10.0, rng.normal(size=1), rng.uniform(0, 50, 1)
-        assert np.array_equal(model.f(0.0, x, u, d), a @ x + b * u[0] + e * d[0])
+    xs, us, ds = rng.normal(size=(3, 200)) * 10.0, rng.normal(size=(1, 200)), rng.uniform(0, 50, (1, 200))
+    batch = DCMotor(p).f(0.0, xs, us, ds)
+    for j in range(200):
+        x, u, d = xs[:, j], us[:, j], ds[:, j]
+        one = model.f(0.0, x, u, d)
+        matrix = a @ x + b * u[0] + e * d[0]
+        assert np.allclose(one, matrix, rtol=1e-14, atol=1e-12 * np.abs(matrix).max())
+        assert np.array_equal(one, batch[:, j])
         assert np.array_equal(model.h(x), [x[0], x[1], p.deg_per_volt * x[0] + p.deg_offset,
                                            p.rpm_per_volt * x[1] + p.rpm_offset])
 
