@@ -241,7 +241,8 @@ class ControllerNode(HosmNode):
         if status.internal_names != names:
             status.internal_names = names
         status.internal = array('d', internal.values())
-        self._status_pub.publish(status)
+        if self._status_pub.get_subscription_count():   # volatile: nobody matched, nobody would get it
+            self._status_pub.publish(status)
         self._last_status = status
         return command
 

@@ -293,7 +293,8 @@ class PlantNode(HosmNode):
 
     def _send_state(self, lateness: float) -> bool:
         """Publish /clock, the filled state (the controllers wait for it) and plant/signals, then
-        the bookkeeping; whether it was the final state.
+        the bookkeeping; whether it was the final state. /clock and plant/signals go out only
+        while someone subscribes (both volatile: a message nobody matched reaches nobody).
 
         /clock goes first although nobody in the loop reads it: a recorder stamps each message
         with the last /clock it has (as ``ros2 bag record --use-sim-time`` does), so state k and
@@ -303,7 +304,8 @@ class PlantNode(HosmNode):
         msg = self._state_msg
         msg.commands_missed, msg.commands_late, msg.commands_rejected = self.missed, self.late, self.rejected
         msg.lateness = lateness
-        self._clock_pub.publish(self._clock_msg)
+        if self._clock_pub.get_subscription_count():   # volatile: nobody matched, nobody would get it
+            self._clock_pub.publish(self._clock_msg)
         self._state_pub.publish(msg)
         if self._signals_pub.get_subscription_count():
             self._publish_signals(msg)
