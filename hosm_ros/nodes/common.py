@@ -221,11 +221,12 @@ def run_members(members: Sequence[Member], args: Sequence[str] | None = None,
     # The executor spins in its own loop (C++ for the events executor) until a node finishes
     # or SPIN_SLICE passes (for a signal's stop request to be seen), not one callback a call:
     # a lockstep step is several callbacks, and spin_once's return to Python after each cost
-    # about 10 % of the composed mode's steps per second (measured here in one command). The
-    # slice is a steady-clock timer's: the events executor's spin_until_future_complete does
-    # not return at its timeout while callbacks keep coming, as in a lockstep loop.
+    # about 7 % of the composed mode's steps per second (measured here, old and new runs
+    # alternating). The slice is a steady-clock timer's: the events executor's
+    # spin_until_future_complete does not return at its timeout while callbacks keep coming,
+    # as in a lockstep loop.
     finishing = [Future()]
-    slicer: list[tuple[HosmNode, object]] = []   # the timer and the spinning node it is on
+    slicer: list[tuple[HosmNode, object]] = []   # a spinning node and the slice's timer on it
 
     def wake() -> None:
         if not finishing[0].done():
