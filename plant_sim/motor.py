@@ -83,7 +83,7 @@ class DCMotor(Model):
         if x.ndim == 1:
             # one run: the three rows of eq. (7.1) (A has five non-zeros) on Python floats, in
             # the batch's order of operations (a run of a batch equals its single run bit for
-            # bit): 1.3 us a call against 6.4 us for the matrix product A x + b u + e d
+            # bit): 1.5 us a call against 5.2 us for the matrix product A x + b u + e d
             _, omega, current = x.tolist()
             volts, load = float(u[0]), float(d[0])
             return np.array((p.a12 * omega, p.a22 * omega + p.a23 * current - p.load_gain * load,
