@@ -46,7 +46,7 @@ from hosm_ros.control import Controller
 from plant_sim import MODELS, Simulation, SimulationSettings
 from plant_sim.batch import stack_params
 from plant_sim.closed_loop import Trajectory
-from plant_sim.model import Model, ModelError
+from plant_sim.model import ModelError
 from plant_sim.disturbance import DisturbanceSchedule, disturbance_parameters
 from plant_sim.schema import Schema, SchemaError
 
@@ -536,8 +536,7 @@ def simulate_batch(name_or_path: str, runs: Sequence[Overrides], duration: float
     names = model.output_names
     kept = 0
     ended = not alive.all()   # some run has ended: its command is replaced
-    # a model with neither its own stop nor its own stopped never stops: not asked every step
-    can_stop = type(model).stopped is not Model.stopped or type(model).stop_reason is not Model.stop_reason
+    can_stop = model.can_stop()
     with np.errstate(all='ignore'):
         for k in range(total):
             yk, t = sim.measure(), sim.t

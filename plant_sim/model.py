@@ -118,6 +118,12 @@ class Model(abc.ABC):
         """Why the run must end at state ``x`` (a vehicle that has stopped), or None (one run)."""
         return None
 
+    @classmethod
+    def can_stop(cls) -> bool:
+        """Whether a run of this model can end by itself: it has its own :meth:`stop_reason` or
+        :meth:`stopped` (a batch need not ask a model that cannot, every step)."""
+        return cls.stop_reason is not Model.stop_reason or cls.stopped is not Model.stopped
+
     def stopped(self, x: FloatArray) -> bool | NDArray[np.bool_]:
         """Whether the run must end at state ``x``: a bool for one run, a ``(B,)`` array for a batch.
 
@@ -129,7 +135,7 @@ class Model(abc.ABC):
         x = np.asarray(x)
         if x.ndim == 1:
             return self.stop_reason(x) is not None
-        if type(self).stop_reason is Model.stop_reason:
+        if not self.can_stop():
             return np.zeros(x.shape[1], dtype=bool)
         return np.array([self.stop_reason(x[:, i]) is not None for i in range(x.shape[1])], dtype=bool)
 
