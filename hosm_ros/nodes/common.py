@@ -24,6 +24,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
+from rclpy.timer import Timer
 
 from hosm_ros import realtime
 from hosm_ros.environment import prepare
@@ -112,6 +113,8 @@ def make_executor() -> Executor:
 #: Wall-clock seconds the executor spins between two looks at a stop request (a signal's
 #: handler only asks for the stop, which the spin loop then sees).
 SPIN_SLICE = 0.05
+#: The clock of the slice's timer: wall time, whatever the nodes' time source.
+STEADY = Clock(clock_type=ClockType.STEADY_TIME)
 #: Wall-clock seconds a stopping node gives its readers, all publishers together, to
 #: acknowledge what it published last (so the recorder has a controller's last command).
 ACK_BOUND = 1.0
@@ -225,22 +228,21 @@ def run_members(members: Sequence[Member], args: Sequence[str] | None = None,
     # alternating). The slice is a steady-clock timer's: the events executor's
     # spin_until_future_complete does not return at its timeout while callbacks keep coming,
     # as in a lockstep loop.
-    finishing = [Future()]
-    slicer: list[tuple[HosmNode, object]] = []   # a spinning node and the slice's timer on it
+    finishing = Future()
+    slicer: tuple[HosmNode, Timer] | None = None   # a spinning node and the slice's timer on it
 
     def wake() -> None:
-        if not finishing[0].done():
-            finishing[0].set_result(None)
+        if not finishing.done():
+            finishing.set_result(None)
 
     def keep_slicer() -> None:
-        if slicer and slicer[0][0] in spinning.values():
+        nonlocal slicer
+        if slicer is not None and slicer[0] in spinning.values():
             return
-        if slicer:
-            node, timer = slicer.pop()
-            node.destroy_timer(timer)
-        for node in spinning.values():
-            slicer.append((node, node.create_timer(SPIN_SLICE, wake, clock=Clock(clock_type=ClockType.STEADY_TIME))))
-            break
+        if slicer is not None:
+            slicer[0].destroy_timer(slicer[1])
+        node = next(iter(spinning.values()), None)
+        slicer = None if node is None else (node, node.create_timer(SPIN_SLICE, wake, clock=STEADY))
 
     try:
         for node in spinning.values():
@@ -248,9 +250,9 @@ def run_members(members: Sequence[Member], args: Sequence[str] | None = None,
             executor.add_node(node)
         keep_slicer()
         while spinning and not stop['requested'] and not configuration_error:
-            executor.spin_until_future_complete(finishing[0], timeout_sec=SPIN_SLICE)
-            if finishing[0].done():
-                finishing[0] = Future()
+            executor.spin_until_future_complete(finishing, timeout_sec=SPIN_SLICE)
+            if finishing.done():
+                finishing = Future()
             done = [i for i, node in spinning.items() if node.finished]
             if any(members[i].ends_run for i in done):
                 break
