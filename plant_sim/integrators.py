@@ -64,3 +64,22 @@ def euler(rhs: RightHandSide, t: float, x: FloatArray, dt: float, substeps: int 
 
 
 INTEGRATORS: dict[str, Callable[..., FloatArray]] = {'rk4': rk4, 'euler': euler}
+
+
+def linear_map(integrator: Callable[..., FloatArray], a: FloatArray, g: FloatArray, dt: float,
+               substeps: int = 1) -> FloatArray:
+    """``[phi | gamma]``, ``(n, n + k)``: the step ``integrator`` makes of ``x' = a x + g w`` over
+    ``dt`` with ``w`` held, ``x(t + dt) = phi x(t) + gamma w``.
+
+    The integrators here are linear in ``x`` and ``w`` for a linear right-hand side, so their
+    step is a matrix whatever their stages and sub-steps: the step of the system augmented with
+    ``w' = 0``, taken from the identity (column j: the step of the j-th unit vector). ``a`` is
+    ``(n, n)``, ``g`` ``(n, k)``; time-invariant (the stages' times are not read).
+    """
+    a, g = np.asarray(a, dtype=float), np.asarray(g, dtype=float)
+    n, k = a.shape[0], g.shape[1]
+    augmented = np.zeros((n + k, n + k))
+    augmented[:n, :n] = a
+    augmented[:n, n:] = g
+    step = integrator(lambda t, z: augmented @ z, 0.0, np.eye(n + k), dt, substeps)
+    return step[:n]

@@ -101,6 +101,18 @@ class Model(abc.ABC):
             bounds = cache[ndim] = (lower, upper)
         return bounds
 
+    def linear_system(self) -> tuple[FloatArray, FloatArray] | None:
+        """``(a, g)`` when ``f(t, x, u, d) = a x + g [u; d]`` for every ``t``, ``x``, ``u`` and ``d``
+        (a linear time-invariant model), else None (the default: a model says so itself).
+
+        ``a`` is ``(n, n)`` and ``g`` ``(n, m + nd)``, the inputs' columns then the disturbances';
+        either is ``(n, n, B)`` / ``(n, m + nd, B)`` when its entries vary over a batch. A
+        simulation steps such a model by the matrix its integrator makes of the system
+        (:func:`plant_sim.integrators.linear_map`), made once: the integrator's numbers to
+        rounding at one matrix-vector product a period instead of its stages' calls of ``f``.
+        """
+        return None
+
     def zero_disturbance(self) -> FloatArray:
         return np.zeros(len(self.disturbance_names))
 

@@ -102,6 +102,12 @@ class DCMotor(Model):
         amps += p.b3 * u[0]
         return dx
 
+    def linear_system(self) -> tuple[FloatArray, FloatArray]:
+        """``(A, [b | e])`` of eq. (7.1): the load torque's column ``e = [0, -load_gain, 0]``."""
+        p = self.params
+        g = stack(0.0, 0.0, 0.0, -p.load_gain, p.b3, 0.0)
+        return self._a, g.reshape(3, 2, *g.shape[1:])
+
     def h(self, x: FloatArray) -> FloatArray:
         p = self.params
         return ops(x).vector(x[0], x[1], p.deg_per_volt * x[0] + p.deg_offset, p.rpm_per_volt * x[1] + p.rpm_offset)
@@ -161,6 +167,15 @@ class PhysicalMotor(Model):
             (p.torque_constant * current - p.friction * omega - d[0]) / p.inertia,
             (u[0] - p.resistance * current - p.emf_constant * omega) / p.inductance,
         )
+
+    def linear_system(self) -> tuple[FloatArray, FloatArray]:
+        """``(A, [b | e])`` of the equations above, ``x = (theta, omega, i)``, ``[u; tau_l]``."""
+        p = self.params
+        inertia, inductance = p.inertia, p.inductance
+        a = stack(0.0, 1.0, 0.0, 0.0, -p.friction / inertia, p.torque_constant / inertia,
+                  0.0, -p.emf_constant / inductance, -p.resistance / inductance)
+        g = stack(0.0, 0.0, 0.0, -1.0 / inertia, 1.0 / inductance, 0.0)
+        return a.reshape(3, 3, *a.shape[1:]), g.reshape(3, 2, *g.shape[1:])
 
     def h(self, x: FloatArray) -> FloatArray:
         return ops(x).vector(x[0], x[1], np.degrees(x[0]), x[1] * 30.0 / np.pi)

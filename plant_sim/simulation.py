@@ -33,7 +33,7 @@ import numpy as np
 
 from plant_sim import delay
 from plant_sim.delay import DelayLine
-from plant_sim.integrators import INTEGRATORS
+from plant_sim.integrators import INTEGRATORS, linear_map
 from plant_sim.model import FloatArray, Model, ModelError
 from plant_sim.schema import Constraint, param
 
@@ -79,7 +79,9 @@ class Simulation:
     ``(nd, B)`` (``(m,)``, ``(nd,)`` are given to every run), ``measure()`` gives ``(ny, B)``.
     ``settings.seed`` may be a ``(B,)`` array of seeds: run ``i``'s noise is exactly the noise
     of a single run with seed ``seed[i]`` (:class:`_NoiseStreams`; one seed for every run gives
-    every run that seed's noise). ``dt``, ``substeps`` and ``integrator`` are shared by the runs;
+    every run that seed's noise). A linear model (:meth:`Model.linear_system`) is stepped by the
+    matrix the integrator makes of it (:class:`_LinearStep`), made once for the model and
+    settings in force. ``dt``, ``substeps`` and ``integrator`` are shared by the runs;
     the model may hold per-run parameters. A model with a past needs a batch delay line from
     :mod:`plant_sim.delay` (``batch_line``); without it such a model is refused.
     """
@@ -94,6 +96,7 @@ class Simulation:
         self.x = np.array(model.initial_state() if x0 is None else x0, dtype=float)
         span = getattr(model, 'history_span', 0.0)
         self.past = None
+        self._linear: tuple[Model, SimulationSettings, _LinearStep | None] | None = None
         if runs is None:
             self._rng = np.random.default_rng(self.settings.seed)
             if self.x.shape != (n,):
@@ -179,6 +182,12 @@ class Simulation:
     def _advance(self) -> None:
         u_held, d_held, model, past = self.u, self.d, self.model, self.past
         s = self.settings
+        linear = self._linear_step()
+        if linear is not None:
+            self.x = linear.step(self.x, u_held, d_held)
+            self.k += 1
+            self._y = self._measure()
+            return
         if past is None:
             def rhs(t: float, x: FloatArray) -> FloatArray:
                 return model.f(t, x, u_held, d_held)
@@ -190,6 +199,16 @@ class Simulation:
         if past is not None:
             past.advance(self.t, *model.history_sample(self.x))
         self._y = self._measure()
+
+    def _linear_step(self) -> _LinearStep | None:
+        """The step of a linear model (:meth:`Model.linear_system`) for the model and settings in
+        force, made again when either is replaced (a plant node's new parameters or settings)."""
+        made = self._linear
+        if made is None or made[0] is not self.model or made[1] is not self.settings:
+            system = self.model.linear_system() if self.past is None else None
+            step = None if system is None else _LinearStep(*system, self.settings, self.runs)
+            made = self._linear = (self.model, self.settings, step)
+        return made[2]
 
     def measure(self) -> FloatArray:
         """Measured outputs at the current step (noise included)."""
@@ -218,6 +237,57 @@ class Simulation:
             msg = f'{self.model.name}: noise_std needs {ny} entries {self.model.output_names}'
             raise ModelError(msg)
         return y + self._noise.draw(ny) * (std[:, None] if std.ndim == 1 else std)
+
+
+class _LinearStep:
+    """One period of a linear model: ``x <- phi x + gamma [u; d]``, ``[phi | gamma]`` the map the
+    settings' integrator makes of ``(a, g)`` (:func:`plant_sim.integrators.linear_map`).
+
+    Each new state is the sum of the map's entries times ``z = [x; u; d]`` taken in column
+    order, one product at a time, for one run (on Python floats) as for a batch (on ``(B,)``
+    rows): the same operations in the same order, so a run of a batch equals its single run
+    bit for bit. A batch whose ``a`` or ``g`` varies over the runs has one map per run, each
+    made as its single run makes it.
+    """
+
+    def __init__(self, a: FloatArray, g: FloatArray, settings: SimulationSettings, runs: int | None):
+        integrator = INTEGRATORS[settings.integrator]
+        a, g = np.asarray(a, dtype=float), np.asarray(g, dtype=float)
+        if a.ndim == 2 and g.ndim == 2:
+            self._map = linear_map(integrator, a, g, settings.dt, settings.substeps)
+        else:
+            b = a.shape[2] if a.ndim == 3 else g.shape[2]
+            a = np.broadcast_to(a if a.ndim == 3 else a[..., None], (*a.shape[:2], b))
+            g = np.broadcast_to(g if g.ndim == 3 else g[..., None], (*g.shape[:2], b))
+            self._map = np.stack([linear_map(integrator, a[..., j], g[..., j], settings.dt, settings.substeps)
+                                  for j in range(b)], axis=-1)
+        self._rows = self._map.tolist() if self._map.ndim == 2 else None
+        if runs is not None:   # column-major: each column's products are one contiguous (n, B) block
+            n, columns = self._map.shape[:2]
+            self._z = np.empty((columns, 1, runs))
+            self._terms = np.empty((columns, n, runs))
+            self._columns = np.ascontiguousarray((self._map if self._map.ndim == 3 else self._map[..., None])
+                                                 .transpose(1, 0, 2))
+
+    def step(self, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
+        """The state a period after ``x`` with ``u`` and ``d`` held: ``(n,)``, or ``(n, B)``."""
+        if x.ndim == 1:
+            z = [*x.tolist(), *np.asarray(u, dtype=float).tolist(), *np.asarray(d, dtype=float).tolist()]
+            out = []
+            for row in self._rows:
+                total = row[0] * z[0]
+                for j in range(1, len(z)):
+                    total += row[j] * z[j]
+                out.append(total)
+            return np.array(out)
+        z, terms = self._z, self._terms
+        n, m = x.shape[0], u.shape[0]
+        z[:n, 0], z[n:n + m, 0], z[n + m:, 0] = x, u, d
+        np.multiply(self._columns, z, out=terms)
+        new = terms[0].copy()
+        for j in range(1, len(terms)):
+            new += terms[j]
+        return new
 
 
 class _NoiseStreams:
