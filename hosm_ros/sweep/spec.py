@@ -46,6 +46,7 @@ which knows e.g. ``lam > u0`` of Khan's law), and the first refused run is named
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 import re
@@ -711,7 +712,16 @@ def value_text(value: Any) -> str:
         return text
     if isinstance(value, (list, tuple)):
         return '[' + ', '.join(value_text(v) for v in value) + ']'
+    return _yaml_text(value) if isinstance(value, (str, int, bool)) or value is None else _dumped(value)
+
+
+def _dumped(value: Any) -> str:
     return yaml.safe_dump(value, default_flow_style=True, width=math.inf).strip().removesuffix('...').strip()
+
+
+#: The text of a string, whole number, bool or None, dumped once: every run of a sweep repeats
+#: the fixed ones (a plant's integrator, its sub-steps), and a dump costs 0.17 ms.
+_yaml_text = functools.lru_cache(maxsize=4096)(_dumped)
 
 
 def set_arguments(overrides: Mapping[str, Mapping[str, Any]]) -> str:

@@ -114,6 +114,13 @@ def test_a_fixed_set_and_duration_are_checked_and_carried(motor):
     assert [r.overrides for r in plan.runs] == [{'controller': {'lam': 0.4}, 'motor_plant': {'duration': 1.5}}]
 
 
+@pytest.mark.parametrize('value', ['rk4', 'yes', 'null', '5*e + omega', '', 3, -7, True, False, None])
+def test_strings_whole_numbers_bools_and_none_read_back_as_themselves_every_time(value):
+    first = spec.value_text(value)
+    assert spec.value_text(value) == first   # the second answer is the remembered one
+    assert yaml.safe_load(first) == value and type(yaml.safe_load(first)) is type(value)
+
+
 @pytest.mark.parametrize('value', [0.1 + 0.2, 1e-05, 2.5e20, -3.0e-300, 1 / 3, 5.0, 123456789.123456789])
 def test_set_arguments_read_back_at_full_precision(value):
     assert yaml.safe_load(spec.value_text(value)) == value
