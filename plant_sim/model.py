@@ -9,6 +9,7 @@ schedule, so that the model itself has no clock and no hidden state.
 from __future__ import annotations
 
 import abc
+import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -75,6 +76,15 @@ class Model(abc.ABC):
         """
         u = np.asarray(u, dtype=float)
         m = len(self.input_names)
+        if u.shape == (m,) and (bounds := self._bound_lists()) is not None:
+            values = u.tolist()   # one run: on Python floats, 3.2 us a call against the arrays' 4.8 us
+            if not all(map(math.isfinite, values)):
+                msg = f'{self.name}: non-finite input {values}'
+                raise ModelError(msg)
+            # the batch's np.minimum(np.maximum(u, lower), upper) entry by entry, ties included (numpy
+            # gives its second argument: 0.0 for max(-0.0, 0.0)), so one run equals its batch run
+            clipped = [v if v > lo else lo for v, lo in zip(values, bounds[0])]
+            return np.array([v if v < hi else hi for v, hi in zip(clipped, bounds[1])])
         if u.shape != (m,) and (u.ndim != 2 or u.shape[0] != m):
             msg = f'{self.name}: expected {m} inputs {self.input_names}, got shape {u.shape}'
             raise ModelError(msg)
@@ -112,6 +122,15 @@ class Model(abc.ABC):
         rounding at one matrix-vector product a period instead of its stages' calls of ``f``.
         """
         return None
+
+    def _bound_lists(self) -> tuple[list[float], list[float]] | None:
+        """One run's bounds as Python floats, made once (as :meth:`_bounds`); None when the
+        limits vary over a batch."""
+        cache = self.__dict__.setdefault('_input_bounds', {})
+        if 'lists' not in cache:
+            lower, upper = self._bounds(1)
+            cache['lists'] = (lower.tolist(), upper.tolist()) if lower.ndim == upper.ndim == 1 else None
+        return cache['lists']
 
     def zero_disturbance(self) -> FloatArray:
         return np.zeros(len(self.disturbance_names))

@@ -105,6 +105,30 @@ def test_limit_input_refuses_a_non_finite_entry_and_a_wrong_shape():
         DCMotor().limit_input(np.array([[0.0, 1.0, np.nan]]))
     with pytest.raises(ModelError, match='expected 1 inputs'):
         DCMotor().limit_input(np.zeros((2, 3)))
+    for bad in (np.nan, np.inf, -np.inf):
+        with pytest.raises(ModelError, match=r'motor: non-finite input \['):
+            DCMotor().limit_input([bad])
+    with pytest.raises(ModelError, match='expected 1 inputs'):
+        DCMotor().limit_input([1.0, 2.0])
+
+
+def test_one_runs_clip_gives_the_batch_clips_values_for_every_model():
+    # one run clips on Python floats, a batch with numpy: the same numbers, limits and zeros' signs
+    from plant_sim import MODELS
+    rng = np.random.default_rng(8)
+    for model_type, params_type in MODELS.values():
+        model = model_type(params_type())
+        lower, upper = (np.broadcast_to(b, (len(model.input_names),)) for b in model.input_limits())
+        span = np.where(np.isfinite(upper - lower), upper - lower, 10.0)
+        centre = np.where(np.isfinite(lower + upper), (lower + upper) / 2, 0.0)
+        u = centre[:, None] + span[:, None] * rng.uniform(-1.0, 1.0, (len(span), 40))
+        u[:, 0] = -0.0
+        batch = model.limit_input(u)
+        for j in range(u.shape[1]):
+            one = model.limit_input(u[:, j])
+            assert np.array_equal(one, batch[:, j]) and np.array_equal(np.signbit(one), np.signbit(batch[:, j]))
+        assert (batch >= lower[:, None]).all() and (batch <= upper[:, None]).all()
+        assert (batch < u).any() or (batch > u).any()   # the draws reach beyond the limits
 
 
 def test_stopped_defaults_to_never_for_a_model_without_a_stop():
