@@ -181,20 +181,18 @@ class Simulation:
 
     def _advance(self) -> None:
         u_held, d_held, model, past = self.u, self.d, self.model, self.past
-        s = self.settings
         linear = self._linear_step()
         if linear is not None:
             self.x = linear.step(self.x, u_held, d_held)
-            self.k += 1
-            self._y = self._measure()
-            return
-        if past is None:
-            def rhs(t: float, x: FloatArray) -> FloatArray:
-                return model.f(t, x, u_held, d_held)
         else:
-            def rhs(t: float, x: FloatArray) -> FloatArray:
-                return model.f(t, x, u_held, d_held, past)
-        self.x = INTEGRATORS[s.integrator](rhs, self.t, self.x, s.dt, s.substeps)
+            if past is None:
+                def rhs(t: float, x: FloatArray) -> FloatArray:
+                    return model.f(t, x, u_held, d_held)
+            else:
+                def rhs(t: float, x: FloatArray) -> FloatArray:
+                    return model.f(t, x, u_held, d_held, past)
+            s = self.settings
+            self.x = INTEGRATORS[s.integrator](rhs, self.t, self.x, s.dt, s.substeps)
         self.k += 1
         if past is not None:
             past.advance(self.t, *model.history_sample(self.x))
