@@ -110,6 +110,9 @@ class DCMotor(Model):
 
     def h(self, x: FloatArray) -> FloatArray:
         p = self.params
+        if x.ndim == 1:   # one run on Python floats (numpy's scalars cost several times more), as f
+            theta, omega, _ = x.tolist()
+            return np.array((theta, omega, p.deg_per_volt * theta + p.deg_offset, p.rpm_per_volt * omega + p.rpm_offset))
         return ops(x).vector(x[0], x[1], p.deg_per_volt * x[0] + p.deg_offset, p.rpm_per_volt * x[1] + p.rpm_offset)
 
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
