@@ -649,7 +649,7 @@ class Controller:
         for ch, r in zip(self._channels, refs):
             e = ch.surface.error(y, r)
             env = [*y, t, r, e]
-            s = ch.surface.value(y, output_names, t, r)
+            s = ch.surface.value_at(env)
             ss.append(s)
             es.append(e)
             if ch.gain_rules:

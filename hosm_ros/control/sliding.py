@@ -77,6 +77,11 @@ class Surface:
         env = [*y, t, reference, e]
         return self._compiled.batch(env) if e.__class__ is np.ndarray else self._compiled(env)
 
+    def value_at(self, env: Sequence[float]) -> float:
+        """``s`` of one run at ``env = [*y, t, r, e]`` (bound): the controller's step builds
+        ``env`` once (:meth:`value` builds it again)."""
+        return self._compiled(env)
+
     def batch_value(self, env: Sequence[Any]) -> np.ndarray:
         """``s`` per run at ``env = [*y, t, r, e]`` of a batch (bound, under the caller's
         ``numpy.errstate(all='ignore')``): the controller's batch step builds ``env`` once."""
