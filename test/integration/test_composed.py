@@ -91,8 +91,9 @@ def test_a_container_by_hand_shows_each_node_and_stops_on_a_signal(spawn, probe,
     states = probe.collect(PlantState, '/plant/state')
     proc = spawn(by_hand(tmp_path), 'container')
     probe.spin_until(lambda: len(states) > 200, 60, 'the loop of the container\'s nodes')
-    names = set(probe.node.get_node_names())
-    assert {'motor', 'khan'} <= names, names
+    # the node names come with the graph's own messages, which may follow the first states: wait for them
+    probe.spin_until(lambda: {'motor', 'khan'} <= set(probe.node.get_node_names()), 30,
+                     'the container\'s nodes motor and khan in the graph')
     got = hosm('param', 'get', '/khan', 'reference', env=ros_env)
     assert got.returncode == 0 and '1.0' in got.stdout, got.stdout + got.stderr
     got = hosm('param', 'get', '/motor', 'dt', env=ros_env)
