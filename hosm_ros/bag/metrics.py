@@ -128,9 +128,11 @@ def high_frequency_fraction(u: np.ndarray, dt: float, cutoff: float) -> float:
 def segment_metrics(t: np.ndarray, y: np.ndarray, r: float | np.ndarray, u: np.ndarray, s: np.ndarray, dt: float,
                     y0: float | None = None, applied: np.ndarray | None = None,
                     controller: str = '', algorithm: str = '', band: float = 0.02,
-                    tail: float = 0.1, hf_cutoff: float = 50.0, channel: str = '',
+                    tail: float = 0.1, hf_cutoff: float | None = 50.0, channel: str = '',
                     switch: bool = False, u_before: float | None = None) -> Metrics:
     """Metrics of one segment; ``y`` the tracked output, ``y0`` its value before the step.
+    ``hf_cutoff`` None: the high-frequency share is not computed (NaN; its FFT is most of the
+    cost of a segment, and a sweep reports the whole run's only).
 
     ``r`` is the set point, or the reference at every sample of a ramp: then the error
     integrals follow the ramp and the step-response figures (rise, settling, overshoot, and
@@ -161,7 +163,7 @@ def segment_metrics(t: np.ndarray, y: np.ndarray, r: float | np.ndarray, u: np.n
         steady_state_error=float(np.mean(e[-n_tail:])),
         iae=float(np.sum(np.abs(e)) * dt), ise=float(np.sum(e * e) * dt), itae=float(np.sum(tau * np.abs(e)) * dt),
         control_energy=float(np.sum(u * u) * dt), chattering_tv_per_s=total_variation_per_second(u, duration),
-        chattering_hf_fraction=high_frequency_fraction(u, dt, hf_cutoff),
+        chattering_hf_fraction=NAN if hf_cutoff is None else high_frequency_fraction(u, dt, hf_cutoff),
         sup_s_after_convergence=float(np.max(np.abs(s[settled]))) if len(settled) else NAN,
         saturated_samples=saturated, channel=channel, kind='ramp' if ramp else 'switch' if switch else 'set point',
         bump=float(abs(u[0] - u_before)) if switch and u_before is not None else NAN)
@@ -173,10 +175,11 @@ def starts_at_switch(c, start: int) -> bool:
     return start > 0 and not bool(c.active[start - 1]) and bool(np.all(c.reference[start] == c.reference[start - 1]))
 
 
-def segments(run: Run, band: float = 0.02, hf_cutoff: float = 50.0) -> list[Metrics]:
+def segments(run: Run, band: float = 0.02, hf_cutoff: float | None = 50.0, dt: float | None = None) -> list[Metrics]:
     """Cut a run where the active controller or its set point changes; metrics of each piece
-    and each channel."""
-    dt = run.dt
+    and each channel. ``dt``: the sample time when the caller knows it (default: the run's,
+    :attr:`Run.dt`, the median of its time steps); ``hf_cutoff`` None: see :func:`segment_metrics`."""
+    dt = run.dt if dt is None else dt
     out: list[Metrics] = []
     plant = run.plant
     row_of_step = {int(k): j for j, k in enumerate(plant.step)} if plant is not None else {}

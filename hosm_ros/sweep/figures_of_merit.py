@@ -116,7 +116,8 @@ def run_figures(run, tracked: Sequence[str], dt: float, limits: tuple[np.ndarray
     trace = ControllerTrace(topic='', name='controller', algorithm='', t=t, step=np.arange(k),
                             active=np.ones(k, dtype=bool), reference=reference, error=error, s=s,
                             command=u[:, :n], channels=tuple(tracked))
-    segs = metrics.segments(Run(Path(''), None, {'controller': trace}), band=band, hf_cutoff=hf_cutoff) if k else []
+    # the segments' own high-frequency shares are not among the figures (the whole run's is): not computed
+    segs = metrics.segments(Run(Path(''), None, {'controller': trace}), band=band, hf_cutoff=None, dt=dt) if k else []
     reason = run.stop_reason
     ended_normally = reason is None or not any(word in reason for word in ABNORMAL)
     at_limit = at_limits(u, *limits) if k else np.zeros((0, u.shape[1]), dtype=bool)
