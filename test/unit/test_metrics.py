@@ -158,6 +158,27 @@ def test_a_segment_that_starts_at_a_switch_gets_takeover_figures_not_step_figure
     assert 'switch' in table and 'no step to respond to' in table
 
 
+def test_segments_without_spectra_and_with_a_given_dt_keep_every_other_figure():
+    # a sweep asks for no high-frequency shares of the segments and gives the dt it ran at
+    import dataclasses
+    run, *_ = switching_run()
+    full = metrics.segments(run)
+    lean = metrics.segments(run, hf_cutoff=None, dt=DT)
+    assert len(lean) == len(full) and all(math.isfinite(m.chattering_hf_fraction) for m in full)
+    for a, b in zip(full, lean):
+        assert math.isnan(b.chattering_hf_fraction)
+        for field in dataclasses.fields(a):
+            x, y = getattr(a, field.name), getattr(b, field.name)
+            if field.name == 'chattering_hf_fraction' or (isinstance(x, float) and math.isnan(x)):
+                continue
+            if isinstance(x, str):
+                assert x == y, field.name
+            else:   # dt: the median time step, to rounding
+                assert x == pytest.approx(y, rel=1e-12, abs=1e-15), field.name
+    doubled = metrics.segments(run, hf_cutoff=None, dt=2 * DT)
+    assert doubled[0].iae == pytest.approx(2 * lean[0].iae, rel=1e-12)   # the given dt is the one used
+
+
 @pytest.mark.parametrize('row', [0, 2])
 def test_step_figures_agree_with_python_control_step_info(row):
     """The set-point segments (0 -> 1 from the start, 1 -> 0.5 under pid) against
