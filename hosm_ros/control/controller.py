@@ -728,7 +728,7 @@ class Controller:
         dynamic, t_f = self._output.form == 'dynamic', self._output.equivalent_control_time
         for ch, r, u in zip(self._channels, refs, u_now):
             env = [*y, t, r, ch.surface.error(y, r)]
-            s = ch.surface.value(y, output_names, t, r)
+            s = ch.surface.value_at(env)
             if ch.gain_rules:
                 self._update_gains(ch, [*env, s])
             ff = ch.feedforward(env) if ch.feedforward is not None else 0.0
