@@ -76,7 +76,6 @@ class DCMotor(Model):
     def __init__(self, params: MotorParams | None = None):
         self.params = params or MotorParams()
         self._a, self._b = self.params.matrices()
-        self._load = stack(0.0, -self.params.load_gain, 0.0)
 
     def f(self, t: float, x: FloatArray, u: FloatArray, d: FloatArray) -> FloatArray:
         p = self.params
