@@ -259,7 +259,7 @@ class _LinearStep:
             g = np.broadcast_to(g if g.ndim == 3 else g[..., None], (*g.shape[:2], b))
             self._map = np.stack([linear_map(integrator, a[..., j], g[..., j], settings.dt, settings.substeps)
                                   for j in range(b)], axis=-1)
-        self._rows = self._map.tolist() if self._map.ndim == 2 else None
+        self._rows = self._map.tolist() if runs is None else None   # one run's map on Python floats
         if runs is not None:   # column-major: each column's products are one contiguous (n, B) block
             n, columns = self._map.shape[:2]
             self._z = np.empty((columns, 1, runs))
